@@ -1,0 +1,50 @@
+"""The ``nscli`` command line: a thin click group, one module per command.
+
+Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
+3 a run diverged.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .. import __version__
+from ..errors import NscliError
+from .compare import compare_cmd
+from .listing import list_cmd
+from .run import run_cmd
+from .validate import validate_cmd
+
+CONTEXT = {"help_option_names": ["-h", "--help"]}
+
+
+class Group(click.Group):
+    """Turns library errors into one-paragraph messages (exit 1), never a traceback."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except NscliError as exc:
+            raise click.ClickException(str(exc)) from None
+
+
+@click.group(cls=Group, context_settings=CONTEXT)
+@click.version_option(__version__, prog_name="nscli")
+def main() -> None:
+    """Benchmark null space projection methods for torque-controlled, redundant robots.
+
+    \b
+    Example:
+      nscli run scenarios/planar4_sim1.yaml
+      nscli compare scenarios/planar3_singularity.yaml
+    """
+
+
+for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd):
+    main.add_command(cmd)
+
+
+def entry() -> None:  # pragma: no cover - console script
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""``nscli list``: robots, scenarios, methods, task kinds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+import yaml
+
+from ..errors import NscliError
+from ..projectors import METHODS
+from ..robot import RobotModel, available_robots, load_robot_spec
+from ..tasks import KINDS
+
+
+@click.command("list")
+@click.argument("what", type=click.Choice(["robots", "scenarios", "methods", "tasks"]))
+@click.option("--dir", "folder", type=click.Path(file_okay=False, path_type=Path), default=Path("scenarios"),
+              show_default=True, help="Folder of scenario files (for `list scenarios`).")
+def list_cmd(what: str, folder: Path) -> None:
+    """List robots (with joints and frames), scenarios, projector methods or task kinds.
+
+    \b
+    Example:
+      nscli list robots
+      nscli list scenarios --dir scenarios
+    """
+    if what == "methods":
+        for k, v in METHODS.items():
+            click.echo(f"{k:15s} {v}")
+    elif what == "tasks":
+        for k, v in KINDS.items():
+            click.echo(f"{k:22s} {v}")
+    elif what == "robots":
+        for name, path in available_robots().items():
+            try:
+                rm = RobotModel(load_robot_spec(path))
+            except NscliError as exc:
+                click.echo(f"{name}: cannot load ({exc})")
+                continue
+            click.echo(f"{name}  ({rm.spec.description})")
+            click.echo(f"  file:    {path.name} -> {rm.spec.urdf.name}")
+            click.echo(f"  joints:  {', '.join(rm.joint_names)}")
+            click.echo(f"  frames:  {', '.join(rm.user_frames()[:12])}")
+    else:
+        files = sorted(folder.glob("*.yaml"))
+        if not files:
+            click.echo(f"no scenario files in {folder}")
+        for f in files:
+            try:
+                raw = yaml.safe_load(f.read_text()) or {}
+            except yaml.YAMLError:
+                raw = {}
+            desc = " ".join(str(raw.get("description", "")).split()) if isinstance(raw, dict) else ""
+            click.echo(f"{f.name:32s} {desc[:100]}")

@@ -1,0 +1,95 @@
+"""Terminal output: compact tables of metrics."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+HEADLINE = [
+    ("torque_jump_max", "Nm"),
+    ("torque_rate_violations", ""),
+    ("projected_torque_rate_max", "Nm/s"),
+    ("feasibility_ratio_min", ""),
+    ("tau_mu_power_max", "W"),
+]
+LEVEL_KEYS = [
+    ("priority_leak_max", "m/s^2"),
+    ("priority_leak_max_full", "m/s^2"),
+    ("priority_leak_force_max_full", "N"),
+    ("error_final", ""),
+    ("settling_time", "s"),
+    ("activation_switches", ""),
+    ("z_min", ""),
+    ("z_max", ""),
+]
+
+
+def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if v == 0.0:
+            return "0"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def console() -> Console:
+    return Console(highlight=False, soft_wrap=True)
+
+
+def run_table(doc: dict[str, Any]) -> Table:
+    m = doc["metrics"]
+    tm = doc["timing"]
+    title = f"{doc['scenario']} - {doc['method']}"
+    if m.get("diverged"):
+        title += f"  [DIVERGED at t = {m['diverged_at']:.3f} s: {m['diverged_reason']}]"
+    t = Table(title=title, title_justify="left")
+    t.add_column("metric")
+    t.add_column("value", justify="right")
+    for key, unit in HEADLINE:
+        if key in m:
+            t.add_row(f"{key} [{unit}]" if unit else key, fmt(m[key]))
+    for name, lv in m["levels"].items():
+        for key, unit in LEVEL_KEYS:
+            if key in lv:
+                t.add_row(f"L{lv['level']} {name}: {key}" + (f" [{unit}]" if unit else ""), fmt(lv[key]))
+    t.add_row("step_time_us_median", fmt(tm["step_time_us_median"]))
+    t.add_row("realtime_factor", fmt(tm["realtime_factor"]))
+    return t
+
+
+def compare_table(scenario: str, methods: list[str], flat: dict[str, dict[str, Any]], keys: list[str]) -> Table:
+    t = Table(title=f"{scenario}: methods side by side (ratio to {methods[0]})", title_justify="left")
+    t.add_column("metric")
+    for m in methods:
+        t.add_column(m, justify="right")
+    base = methods[0]
+    for key in keys:
+        row = [key]
+        b = flat[base].get(key)
+        for m in methods:
+            v = flat[m].get(key)
+            cell = fmt(v)
+            if m != base and isinstance(v, (int, float)) and isinstance(b, (int, float)) and not isinstance(v, bool) and b:
+                cell += f" ({v / b:.3g}x)"
+            row.append(cell)
+        t.add_row(*row)
+    return t

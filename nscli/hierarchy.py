@@ -1,0 +1,136 @@
+"""The task hierarchy with shaped activations, for every projector method.
+
+Notation: n joints, levels i = 1..r in priority order, task Jacobians J_i (m_i x n),
+task forces F_i, inertia M = L L^T.
+
+**Dynamically consistent case (weighting: dynamic, W = M).** In the coordinates
+tau~ = L^-1 tau, J~ = J L^-T the metric M^-1 becomes the identity: the acceleration a
+torque causes in task i is J_i M^-1 tau = J~_i tau~, and the classical dynamically
+consistent projector N_i = I - J_aug^T (J_aug^{M+})^T (2013, eq. (10)-(11)) becomes the
+orthogonal projector P~_i = L^-1 N_i L onto the null space of J~_aug,i-1 (2013, eq. (6)).
+With ``weighting: identity`` (W = I, 2012 eq. (1)) L = I.
+
+**Activations in a multi-level stack (the papers leave this open; our choice).** We
+keep P~_i = B_i B_i^T with a factor B_i (n x n), B_1 = I, and for each level i
+
+1. restrict the level to what the higher levels leave free:  J^_i = J~_i B_i;
+2. decompose  J^_i = U S V^T  (thin SVD; for m_i = 1 simply V = J^_i^T / |J^_i|,
+   the SVD-free form of 2012 eq. (22));
+3. give each singular direction k an activation a_k in [0, 1] by the projector method
+   (times the constraint activation a(z) of a unilateral constraint), i.e. the diagonal
+   of A_des in N = I - V A_des V^T (2012, eq. (21), (23));
+4. lock those directions for the lower levels:
+   B_{i+1} = B_i (I - V diag(1 - sqrt(1 - a_k)) V^T),
+   so that P~_{i+1} = B_i (I - V A_des V^T) B_i^T.
+
+The torque of level i is tau_i = L P~_i J~_i^T F_i = N_i J_i^T F_i (2013, eq. (12), (21)).
+Properties (tested): with all a_k in {0, 1} this is exactly the classical augmented
+projector (idempotent, J_aug N_i^T = 0, M^-1 N_i symmetric); P~ stays symmetric with
+eigenvalues in [0, 1] for any activations; a level whose directions are all fully
+active (a_k = 1) is never disturbed by any lower level, whatever the activations of the
+others (J~_i B_j = 0 for all j > i); and P~ is continuous in z and sigma when the
+activations are.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .projectors.base import Projector
+from .state import State
+from .tasks.base import Task, TaskEval
+
+
+class LevelsOut(NamedTuple):
+    """Per-level results of one control step (arrays of length r, or (r, n))."""
+
+    tau: np.ndarray  # (r, n) projected torque of each level [Nm]
+    tau_raw: np.ndarray  # (r, n) unprojected J_i^T F_i [Nm]
+    gate: np.ndarray  # (r,) constraint activation a(z) used (1 for regular tasks)
+    act_min: np.ndarray  # (r,) smallest a_k of the level's directions
+    leak_acc: np.ndarray  # (r,) ||J_i M^-1 sum_{k>i} tau_k|| [m/s^2 or rad/s^2]
+    leak_force: np.ndarray  # (r,) ||J_i^{+T} sum_{k>i} tau_k|| [N or Nm], 2012 Fig. 6
+
+
+def _directions(Jhat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sigma, V) of a restricted Jacobian; V has one column per singular value."""
+    if Jhat.shape[0] == 1:
+        s = float(np.sqrt(Jhat[0] @ Jhat[0]))
+        if s == 0.0:
+            return np.zeros(1), np.zeros((Jhat.shape[1], 1))
+        return np.array([s]), (Jhat[0] / s)[:, None]
+    _, S, Vt = np.linalg.svd(Jhat, full_matrices=False)
+    return S, Vt.T
+
+
+class Hierarchy:
+    """A prioritized stack of tasks (one task per level) under a projector method."""
+
+    def __init__(self, tasks: list[Task], projector: Projector, dynamic: bool = True) -> None:
+        self.tasks = tasks
+        self.projector = projector
+        self.dynamic = dynamic
+        self.r = len(tasks)
+
+    def evaluate(self, state: State) -> list[TaskEval]:
+        return [t.evaluate(state) for t in self.tasks]
+
+    def _metric(self, state: State) -> tuple[np.ndarray | None, np.ndarray | None]:
+        return (state.L, state.Linv) if self.dynamic else (None, None)
+
+    def factors(self, state: State, evals: list[TaskEval]):
+        """Yield (i, B_i, J~_i, gate_i, a_i) level by level (the algorithm above)."""
+        n = state.n
+        L, Linv = self._metric(state)
+        B = np.eye(n)
+        for i, (task, ev) in enumerate(zip(self.tasks, evals)):
+            Jt = ev.J if Linv is None else ev.J @ Linv.T
+            gate = self.projector.gate(task, ev)
+            sigma, V = _directions(Jt @ B)
+            a = self.projector.direction_activation(sigma) * gate
+            a[sigma == 0.0] = 0.0
+            yield i, B, Jt, gate, a
+            c = 1.0 - np.sqrt(np.clip(1.0 - a, 0.0, 1.0))
+            if np.any(c):
+                B = B - ((B @ V) * c) @ V.T
+
+    def compute(self, state: State, evals: list[TaskEval]) -> LevelsOut:
+        r, n = self.r, state.n
+        L, _ = self._metric(state)
+        tau_t = np.zeros((r, n))  # in tilde coordinates
+        Jts = []
+        gate = np.ones(r)
+        act_min = np.ones(r)
+        raw = np.zeros((r, n))
+        for i, B, Jt, g, a in self.factors(state, evals):
+            f = Jt.T @ evals[i].F
+            tau_t[i] = B @ (B.T @ f)
+            Jts.append(Jt)
+            gate[i] = g
+            act_min[i] = float(a.min()) if a.size else 1.0
+            raw[i] = evals[i].J.T @ evals[i].F
+        tau = tau_t if L is None else tau_t @ L.T
+        # leaks: what all lower levels together do to level i
+        below_t = np.zeros(n)
+        below = np.zeros(n)
+        leak_acc = np.zeros(r)
+        leak_force = np.zeros(r)
+        for i in range(r - 1, -1, -1):
+            if i < r - 1:
+                J = evals[i].J
+                leak_acc[i] = float(np.linalg.norm(Jts[i] @ below_t if L is not None else J @ state.minv_times(below)))
+                leak_force[i] = float(np.linalg.norm(np.linalg.lstsq(J @ J.T, J @ below, rcond=None)[0]))
+            below_t += tau_t[i]
+            below += tau[i]
+        return LevelsOut(tau, raw, gate, act_min, leak_acc, leak_force)
+
+    def projectors(self, state: State, evals: list[TaskEval]) -> list[np.ndarray]:
+        """The torque projectors N_i (tau_i = N_i J_i^T F_i), for tests and plots."""
+        L, Linv = self._metric(state)
+        out = []
+        for _, B, _, _, _ in self.factors(state, evals):
+            P = B @ B.T
+            out.append(P if L is None else L @ P @ Linv)
+        return out

@@ -1,0 +1,125 @@
+"""Metrics of a run, computed from its time series (formulas in README, "Metrics").
+
+Everything in ``metrics`` is a deterministic function of the simulation; wall-clock
+numbers live apart in ``timing`` so that the metrics of two runs of one scenario can be
+compared bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .runner import RunResult
+
+FULL = 1.0 - 1e-12  # activations at least this are "fully active"
+
+
+def _f(x: float) -> float | None:
+    """A JSON-safe float (None for nan/inf)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _max(a: np.ndarray) -> float | None:
+    return _f(np.max(a)) if a.size else None
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float | None:
+    """First time after which ``err`` stays below ``tol`` (None if it ends above)."""
+    if err.size == 0 or err[-1] >= tol:
+        return None
+    above = np.nonzero(err >= tol)[0]
+    return 0.0 if above.size == 0 else float(t[above[-1] + 1])
+
+
+def activation_switches(a: np.ndarray) -> int:
+    """Transitions between inactive (a = 0) and fully active (a = 1), intermediate values ignored."""
+    last = None
+    count = 0
+    for x in a:
+        s = 0 if x <= 0.0 else (1 if x >= FULL else None)
+        if s is None:
+            continue
+        if last is not None and s != last:
+            count += 1
+        last = s
+    return count
+
+
+def compute(res: RunResult) -> dict[str, Any]:
+    sc = res.scenario
+    s = res.series
+    dt = sc.sim.dt
+    N = len(s.t)
+    out: dict[str, Any] = {"steps": N, "diverged": res.diverged}
+    if res.diverged:
+        out["diverged_at"] = res.diverged_at
+        out["diverged_reason"] = res.diverged_reason
+    dtau = np.abs(np.diff(s.tau, axis=0))  # (N-1, n)
+    jump = dtau.max(axis=1) if N > 1 else np.zeros(0)
+    out["torque_jump_max"] = _max(jump) or 0.0
+    out["torque_rate_max"] = (out["torque_jump_max"] or 0.0) / dt
+    out["torque_rate_violations"] = int(np.sum(jump / dt > sc.metrics.torque_rate_limit))
+    out["torque_max"] = _max(np.abs(s.tau)) if N else None
+    lower = s.tau_levels[:, 1:].sum(axis=1)  # (N, n) all levels below the first, projected
+    out["projected_torque_rate_max"] = (_max(np.abs(np.diff(lower, axis=0))) or 0.0) / dt if N > 1 else 0.0
+    raw_lower = s.tau_raw[:, 1:].sum(axis=1)
+    nr = np.linalg.norm(raw_lower, axis=1)
+    npj = np.linalg.norm(lower, axis=1)
+    ok = nr > 1e-9 * max(float(nr.max()) if N else 0.0, 1e-300)
+    out["feasibility_ratio_min"] = _f(np.min(npj[ok] / nr[ok])) if np.any(ok) else None
+    if sc.controller.coriolis_compensation:
+        power = np.abs(np.einsum("ij,ij->i", s.tau_mu, s.v))
+        out["tau_mu_power_max"] = _max(power)
+        out["tau_mu_max"] = _max(np.abs(s.tau_mu))
+    levels: dict[str, Any] = {}
+    r = len(sc.tasks)
+    for i, task in enumerate(sc.tasks):
+        L: dict[str, Any] = {"level": i + 1, "kind": task.kind}
+        full = (s.act_min[:, i] >= FULL) & (s.gate[:, i] >= FULL)
+        trans = (s.gate[:, i] > 0.0) & ~full
+        if i < r - 1:
+            L["priority_leak_max"] = _max(s.leak_acc[:, i])
+            L["priority_leak_max_full"] = _max(s.leak_acc[full, i])
+            L["priority_leak_max_transition"] = _max(s.leak_acc[trans, i])
+            L["priority_leak_force_max"] = _max(s.leak_force[:, i])
+            L["priority_leak_force_max_full"] = _max(s.leak_force[full, i])
+            L["time_fully_active"] = float(np.sum(full) * dt)
+        if i > 0:
+            raw = np.linalg.norm(s.tau_raw[:, i], axis=1)
+            proj = np.linalg.norm(s.tau_levels[:, i], axis=1)
+            good = raw > 1e-9 * max(float(raw.max()) if N else 0.0, 1e-300)
+            L["feasibility_ratio_min"] = _f(np.min(proj[good] / raw[good])) if np.any(good) else None
+        if task.is_constraint:
+            a = s.gate[:, i]
+            L["activation_switches"] = activation_switches(a)
+            L["time_active"] = float(np.sum(a > 0.0) * dt)
+            L["time_full"] = float(np.sum(a >= FULL) * dt)
+            L["z_max"] = _max(s.z[:, i])
+            L["z_min"] = _f(np.min(s.z[:, i])) if N else None
+        else:
+            e = s.error[:, i]
+            L["error_final"] = _f(e[-1]) if N else None
+            L["error_max"] = _max(e)
+            L["error_rms"] = _f(np.sqrt(np.mean(e * e))) if N else None
+            L["settling_time"] = settling_time(s.t, e, sc.metrics.settle_tol)
+            S = s.kinetic[:, i] + s.potential[:, i]
+            L["energy_final"] = _f(S[-1]) if N else None
+        levels[task.name] = L
+    out["levels"] = levels
+    return out
+
+
+def timing(res: RunResult) -> dict[str, Any]:
+    """Wall-clock numbers (machine dependent, excluded from bitwise comparisons)."""
+    ns = res.series.step_ns
+    sim_t = len(res.series.t) * res.scenario.sim.dt
+    return {
+        "step_time_us_median": _f(np.median(ns) / 1e3) if ns.size else None,
+        "step_time_us_p99": _f(np.percentile(ns, 99) / 1e3) if ns.size else None,
+        "wall_time_s": res.wall_s,
+        "realtime_factor": _f(sim_t / res.wall_s) if res.wall_s > 0 else None,
+    }

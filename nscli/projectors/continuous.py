@@ -1,0 +1,32 @@
+"""Continuous null space projection shaping (Dietrich et al. 2012, Sec. III).
+
+N = I - V A_des V^T (eq. (21)); for a (1 x n) constraint with normalized Jacobian
+J_1xn this is N = I - J_1xn^T a_des J_1xn (eq. (22)), computed without an SVD. The
+activation of a constraint direction follows its activation variable z through the
+shaped N_des(z) (eq. (15), (18)-(19)); singular directions of every level are shaped in
+sigma, A_des(sigma) (Sec. III-E), so a Jacobian losing rank fades its direction out
+continuously instead of cancelling it at epsilon.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..activation import Activation
+from ..tasks.base import Task, TaskEval
+from .base import Projector
+
+
+class Continuous(Projector):
+    name = "continuous"
+
+    def __init__(self, sigma_activation: Activation) -> None:
+        self.sigma_activation = sigma_activation
+
+    def gate(self, task: Task, ev: TaskEval) -> float:
+        act = task.activation
+        return 1.0 if act is None else act.value(ev.z)
+
+    def direction_activation(self, sigma: np.ndarray) -> np.ndarray:
+        act = self.sigma_activation
+        return np.array([act.value(float(s)) for s in sigma])

@@ -1,0 +1,142 @@
+"""Writing a run's results: ``metrics.json`` and ``timeseries.parquet``, atomically.
+
+``metrics.json`` is self-describing: result schema version, nscli and library versions,
+git revision (when the scenario lives in a git checkout), host, date, the resolved
+scenario, the deterministic ``metrics`` and the machine-dependent ``timing``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+import platform
+import subprocess
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import __version__, metrics
+from .runner import RunResult
+
+RESULT_SCHEMA = 1
+LIBRARIES = ("numpy", "pin", "pybullet", "example-robot-data", "python-fcl", "pandas", "pyarrow")
+
+
+def library_versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for lib in LIBRARIES:
+        try:
+            out[lib] = metadata.version(lib)
+        except metadata.PackageNotFoundError:
+            out[lib] = None
+    return out
+
+
+def git_revision(where: Path) -> str | None:
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=where, capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if rev.returncode != 0:
+        return None
+    return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def timeseries_frame(res: RunResult) -> pd.DataFrame:
+    """One row per control step; columns documented in README, "Output files"."""
+    sc = res.scenario
+    s = res.series
+    joints = sc.robot.joint_names
+    cols: dict[str, np.ndarray] = {"t": s.t}
+    for j, name in enumerate(joints):
+        cols[f"q.{name}"] = s.q[:, j]
+    for j, name in enumerate(joints):
+        cols[f"qd.{name}"] = s.v[:, j]
+    for j, name in enumerate(joints):
+        cols[f"tau.{name}"] = s.tau[:, j]
+    for j, name in enumerate(joints):
+        cols[f"tau_gravity.{name}"] = s.gravity[:, j]
+    if sc.controller.coriolis_compensation:
+        for j, name in enumerate(joints):
+            cols[f"tau_mu.{name}"] = s.tau_mu[:, j]
+    for i, task in enumerate(sc.tasks):
+        for j, name in enumerate(joints):
+            cols[f"tau_level.{task.name}.{name}"] = s.tau_levels[:, i, j]
+        for j, name in enumerate(joints):
+            cols[f"tau_unprojected.{task.name}.{name}"] = s.tau_raw[:, i, j]
+        cols[f"error.{task.name}"] = s.error[:, i]
+        cols[f"activation.{task.name}"] = s.gate[:, i]
+        cols[f"activation_min.{task.name}"] = s.act_min[:, i]
+        if task.is_constraint:
+            cols[f"z.{task.name}"] = s.z[:, i]
+            cols[f"n_des.{task.name}"] = 1.0 - s.gate[:, i]
+        cols[f"leak.{task.name}"] = s.leak_acc[:, i]
+        cols[f"leak_force.{task.name}"] = s.leak_force[:, i]
+        cols[f"potential.{task.name}"] = s.potential[:, i]
+        cols[f"kinetic.{task.name}"] = s.kinetic[:, i]
+        cols[f"energy.{task.name}"] = s.kinetic[:, i] + s.potential[:, i]
+    cols["step_time_us"] = s.step_ns / 1e3
+    return pd.DataFrame(cols)
+
+
+def run_dir(root: Path, scenario: str, method: str) -> Path:
+    return root / scenario / method
+
+
+def summary(res: RunResult) -> dict[str, Any]:
+    sc = res.scenario
+    return {
+        "result_schema": RESULT_SCHEMA,
+        "nscli_version": __version__,
+        "scenario": sc.name,
+        "scenario_file": Path(sc.file).name,
+        "method": sc.method,
+        "robot": sc.robot.name,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "host": {"name": platform.node(), "machine": platform.machine(), "python": platform.python_version(),
+                 "system": platform.system()},
+        "libraries": library_versions(),
+        "git_revision": git_revision(Path(sc.file).resolve().parent),
+        "metrics": metrics.compute(res),
+        "timing": metrics.timing(res),
+        "resolved_scenario": sc.resolved,
+    }
+
+
+def write_run(res: RunResult, out_dir: Path) -> tuple[Path, Path, dict[str, Any]]:
+    """Write both files of a run into ``out_dir``; returns their paths and the summary."""
+    doc = summary(res)
+    mpath = out_dir / "metrics.json"
+    tpath = out_dir / "timeseries.parquet"
+    frame = timeseries_frame(res)
+    import io
+
+    buf = io.BytesIO()
+    frame.to_parquet(buf, index=False)
+    atomic_write(tpath, buf.getvalue())
+    atomic_write(mpath, (json.dumps(doc, indent=2, sort_keys=False) + "\n").encode())
+    return mpath, tpath, doc

@@ -1,0 +1,191 @@
+"""Robot descriptions (``robots/*.yaml``) and the Pinocchio model built from them.
+
+A robot description names a URDF (a file beside the YAML, or a path inside the
+installed example-robot-data distribution), the controlled and locked joints, named
+frames (aliases such as ``tcp``) and the default posture::
+
+    name: planar4
+    urdf: planar4.urdf              # relative to this file
+    # erd: panda_description/urdf/panda.urdf   # or inside example-robot-data
+    locked_joints: {}               # joint name -> fixed value [rad or m]
+    frames: {tcp: tcp}              # alias -> URDF frame (link) name
+    default_posture: [0, 0, 0, 0]   # controlled joints, in the order of `joints`
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import RobotError, ScenarioError, did_you_mean
+
+ROBOT_DIR_ENV = "NSCLI_ROBOTS"
+
+
+def erd_share_dir() -> Path:
+    """The ``example-robot-data`` share folder of the installed distribution."""
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError as exc:
+        raise RobotError("example-robot-data is not installed (pip install example-robot-data)") from exc
+    for f in dist.files or ():
+        if f.name == "package.xml" and "example-robot-data" in f.parts:
+            p = Path(str(dist.locate_file(f))).resolve().parent
+            if (p / "robots").is_dir():
+                return p
+    raise RobotError("example-robot-data is installed but its robots/ folder was not found")
+
+
+def robot_dirs(extra: Path | None = None) -> list[Path]:
+    """Folders searched for ``<name>.yaml``, in order."""
+    dirs: list[Path] = []
+    if extra is not None:
+        dirs += [extra / "robots", extra.parent / "robots"]
+    env = os.environ.get(ROBOT_DIR_ENV)
+    if env:
+        dirs += [Path(p) for p in env.split(os.pathsep) if p]
+    dirs += [Path.cwd() / "robots", Path(__file__).resolve().parent.parent / "robots"]
+    out: list[Path] = []
+    for d in dirs:
+        d = d.resolve()
+        if d.is_dir() and d not in out:
+            out.append(d)
+    return out
+
+
+def available_robots(extra: Path | None = None) -> dict[str, Path]:
+    """Robot name -> description file, first found wins."""
+    found: dict[str, Path] = {}
+    for d in robot_dirs(extra):
+        for f in sorted(d.glob("*.yaml")):
+            found.setdefault(f.stem, f)
+    return found
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A parsed robot description file."""
+
+    name: str
+    file: Path
+    urdf: Path
+    locked_joints: dict[str, float] = field(default_factory=dict)
+    frames: dict[str, str] = field(default_factory=dict)
+    default_posture: tuple[float, ...] | None = None
+    description: str = ""
+
+
+def load_robot_spec(path: Path) -> RobotSpec:
+    """Read and check a robot description file."""
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ScenarioError(str(path), "", f"cannot read robot description: {exc}") from exc
+    if not isinstance(raw, dict):
+        raise ScenarioError(str(path), "", "a robot description must be a mapping")
+    known = {"name", "urdf", "erd", "locked_joints", "frames", "default_posture", "description"}
+    for k in raw:
+        if k not in known:
+            raise ScenarioError(str(path), str(k), f"unknown key; {did_you_mean(str(k), sorted(known))}")
+    if ("urdf" in raw) == ("erd" in raw):
+        raise ScenarioError(str(path), "urdf", "give exactly one of `urdf` (a file) or `erd` (a path in example-robot-data)")
+    urdf = (path.parent / raw["urdf"]) if "urdf" in raw else erd_share_dir() / str(raw["erd"])
+    urdf = urdf.resolve()
+    if not urdf.is_file():
+        raise ScenarioError(str(path), "urdf" if "urdf" in raw else "erd", f"URDF not found: {urdf.name}")
+    posture = raw.get("default_posture")
+    return RobotSpec(
+        name=str(raw.get("name", path.stem)),
+        file=path,
+        urdf=urdf,
+        locked_joints={str(k): float(v) for k, v in (raw.get("locked_joints") or {}).items()},
+        frames={str(k): str(v) for k, v in (raw.get("frames") or {}).items()},
+        default_posture=tuple(float(x) for x in posture) if posture is not None else None,
+        description=str(raw.get("description", "")),
+    )
+
+
+def spec_from_urdf(urdf: Path) -> RobotSpec:
+    """A description for a bare URDF given in a scenario (all joints controlled)."""
+    return RobotSpec(name=urdf.stem, file=urdf, urdf=urdf.resolve())
+
+
+class RobotModel:
+    """The Pinocchio model of the controlled joints of a robot.
+
+    Attributes:
+        spec: the description it was built from.
+        model: reduced ``pinocchio.Model`` (locked joints removed).
+        joint_names: controlled joints in Pinocchio's velocity order.
+        frames: every addressable frame name (aliases first) -> Pinocchio frame id.
+    """
+
+    def __init__(self, spec: RobotSpec) -> None:
+        import pinocchio as pin
+
+        self.spec = spec
+        try:
+            full = pin.buildModelFromUrdf(str(spec.urdf))
+        except Exception as exc:  # pinocchio raises plain ValueError/RuntimeError
+            raise RobotError(f"{spec.urdf.name}: Pinocchio cannot parse the URDF: {exc}") from exc
+        names = list(full.names)[1:]
+        for j in spec.locked_joints:
+            if j not in names:
+                raise ScenarioError(str(spec.file), f"locked_joints.{j}", f"not a joint of {spec.name}; {did_you_mean(j, names)}")
+        if spec.locked_joints:
+            q_lock = pin.neutral(full)
+            ids = []
+            for j, val in spec.locked_joints.items():
+                jid = full.getJointId(j)
+                q_lock[full.joints[jid].idx_q] = val
+                ids.append(jid)
+            self.model = pin.buildReducedModel(full, ids, q_lock)
+        else:
+            self.model = full
+        m = self.model
+        if m.nq != m.nv:
+            raise RobotError(f"{spec.name}: joints with nq != nv (continuous/free joints) are not supported yet")
+        self.joint_names: list[str] = list(m.names)[1:]
+        self.nv = m.nv
+        for j in range(1, m.njoints):
+            if m.joints[j].nv != 1:
+                raise RobotError(f"{spec.name}: joint {m.names[j]!r} has {m.joints[j].nv} DOF; only 1-DOF joints are supported")
+        self.frames: dict[str, int] = {}
+        for alias, target in spec.frames.items():
+            if not m.existFrame(target):
+                raise ScenarioError(str(spec.file), f"frames.{alias}", f"{target!r} is not a frame of {spec.urdf.name}; {did_you_mean(target, [f.name for f in m.frames])}")
+            self.frames[alias] = m.getFrameId(target)
+        for fid, f in enumerate(m.frames):
+            self.frames.setdefault(f.name, fid)
+        self.lower = np.array(m.lowerPositionLimit, dtype=float)
+        self.upper = np.array(m.upperPositionLimit, dtype=float)
+        self.effort = np.array(m.effortLimit, dtype=float)
+        if spec.default_posture is not None and len(spec.default_posture) != self.nv:
+            raise ScenarioError(str(spec.file), "default_posture", f"has {len(spec.default_posture)} values; {spec.name} has {self.nv} controlled joints {self.joint_names}")
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def default_posture(self) -> np.ndarray:
+        if self.spec.default_posture is not None:
+            return np.array(self.spec.default_posture, dtype=float)
+        import pinocchio as pin
+
+        return np.array(pin.neutral(self.model), dtype=float)
+
+    def frame_id(self, name: str) -> int:
+        return self.frames[name]
+
+    def user_frames(self) -> list[str]:
+        """Frame names worth showing: aliases, then links/frames of the URDF."""
+        aliases = list(self.spec.frames)
+        rest = [f.name for f in self.model.frames if f.name not in aliases and f.name != "universe"]
+        return aliases + rest
+
+

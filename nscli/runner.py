@@ -1,0 +1,192 @@
+"""The simulation loop: PyBullet plant, Pinocchio controller, buffered time series.
+
+One control step k (t_k = k dt):
+
+1. read q, q' from PyBullet;
+2. ``State.update`` (kinematics, M, its Cholesky factor, g);
+3. every task gives (J_i, F_i) (:mod:`nscli.tasks`);
+4. the hierarchy projects them (:mod:`nscli.hierarchy`);
+5. tau = sum_i tau_i + tau_mu + g (2013, eq. (19)); tau_mu of eq. (22) if enabled;
+6. the step is recorded into preallocated arrays and tau is applied for one step.
+
+Divergence (non-finite values, or a joint faster than ``sim.max_joint_velocity``) ends
+the run; what was recorded up to then is kept.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import compensation
+from .hierarchy import Hierarchy
+from .plant import Plant
+from .scenario import Scenario
+from .state import State
+from .tasks.base import Compliance
+
+FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu)
+
+
+@dataclass
+class Series:
+    """Time series of a run, arrays with the step index first."""
+
+    t: np.ndarray  # (N,)
+    q: np.ndarray  # (N, n)
+    v: np.ndarray  # (N, n)
+    tau: np.ndarray  # (N, n) commanded torque
+    tau_levels: np.ndarray  # (N, r, n) projected torque per level
+    tau_raw: np.ndarray  # (N, r, n) unprojected J_i^T F_i
+    tau_mu: np.ndarray  # (N, n)
+    gravity: np.ndarray  # (N, n)
+    error: np.ndarray  # (N, r) ||x_i - x_i,d|| (constraints: how far z is past start)
+    potential: np.ndarray  # (N, r) V_i
+    kinetic: np.ndarray  # (N, r) 1/2 v_i^T Lambda_i v_i (nan where not defined)
+    gate: np.ndarray  # (N, r) constraint activation a(z) used by the method (1: regular)
+    act_min: np.ndarray  # (N, r) smallest direction activation of the level
+    z: np.ndarray  # (N, r) activation variable (nan: regular task)
+    leak_acc: np.ndarray  # (N, r)
+    leak_force: np.ndarray  # (N, r)
+    step_ns: np.ndarray  # (N,) controller compute per step [ns]
+
+    def truncate(self, k: int) -> Series:
+        return Series(**{name: getattr(self, name)[:k] for name in self.__dataclass_fields__})
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    series: Series
+    diverged: bool = False
+    diverged_at: float | None = None
+    diverged_reason: str | None = None
+    wall_s: float = 0.0
+    info: dict = field(default_factory=dict)
+
+
+def _alloc(N: int, n: int, r: int) -> Series:
+    z = np.zeros
+    return Series(
+        t=z(N), q=z((N, n)), v=z((N, n)), tau=z((N, n)), tau_levels=z((N, r, n)), tau_raw=z((N, r, n)),
+        tau_mu=z((N, n)), gravity=z((N, n)), error=z((N, r)), potential=z((N, r)), kinetic=np.full((N, r), np.nan),
+        gate=z((N, r)), act_min=z((N, r)), z=z((N, r)), leak_acc=z((N, r)), leak_force=z((N, r)),
+        step_ns=np.zeros(N, dtype=np.int64),
+    )
+
+
+class Controller:
+    """Computes tau from a State: the hierarchy plus gravity and tau_mu (2013, eq. (19))."""
+
+    def __init__(self, sc: Scenario) -> None:
+        self.sc = sc
+        self.hierarchy = Hierarchy(sc.tasks, sc.projector.build(), dynamic=sc.projector.weighting == "dynamic")
+        self.regular = [i for i, t in enumerate(sc.tasks) if not t.is_constraint]
+        self.energies = len(self.regular) >= 1
+        self.comp = sc.controller.coriolis_compensation
+        if self.comp:
+            g = sc.sim.gravity
+            self.state_p = State(sc.robot, g)
+            self.state_m = State(sc.robot, g)
+
+    def _decomposition(self, state: State) -> compensation.Decomposition:
+        Js = [self.sc.tasks[i].jacobian(state) for i in self.regular]  # type: ignore[attr-defined]
+        return compensation.decompose(state.M, Js)
+
+    def tau_mu(self, state: State, dec: compensation.Decomposition) -> np.ndarray:
+        speed = float(np.linalg.norm(state.v))
+        if speed == 0.0:
+            return np.zeros(state.n)
+        u = state.v / speed
+        self.state_p.update(state.t, state.q + FD_STEP * u, state.v)
+        self.state_m.update(state.t, state.q - FD_STEP * u, state.v)
+        return compensation.tau_mu(dec, self._decomposition(self.state_p), self._decomposition(self.state_m),
+                                   FD_STEP, state.M, state.C, state.v)
+
+
+def simulate(sc: Scenario) -> RunResult:
+    """Run ``sc`` to its end (or divergence) and return its time series."""
+    n, r = sc.robot.nv, len(sc.tasks)
+    N = sc.sim.steps
+    dt = sc.sim.dt
+    ser = _alloc(N, n, r)
+    ctl = Controller(sc)
+    state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp)
+    regular = ctl.regular
+    gcomp = sc.controller.gravity_compensation
+    vmax = sc.sim.max_joint_velocity
+    result = RunResult(sc, ser)
+    perf = time.perf_counter_ns
+    wall0 = time.perf_counter()
+    with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
+        k = 0
+        for k in range(N):
+            t = k * dt
+            q, v = plant.read()
+            reason = _diverged(q, v, vmax)
+            if reason:
+                result.diverged, result.diverged_at, result.diverged_reason = True, t, reason
+                break
+            t0 = perf()
+            state.update(t, q, v)
+            evals = ctl.hierarchy.evaluate(state)
+            out = ctl.hierarchy.compute(state, evals)
+            tau = out.tau.sum(axis=0)
+            if gcomp:
+                tau = tau + state.g
+            dec = None
+            if ctl.comp or ctl.energies:
+                try:
+                    dec = ctl._decomposition(state)
+                except np.linalg.LinAlgError:
+                    dec = None
+            if ctl.comp and dec is None:
+                result.diverged, result.diverged_at = True, t
+                result.diverged_reason = "tau_mu needs full-rank levels (2013, Sec. V); a level Jacobian is singular"
+                break
+            if ctl.comp:
+                tmu = ctl.tau_mu(state, dec)
+                tau = tau + tmu
+                ser.tau_mu[k] = tmu
+            ser.step_ns[k] = perf() - t0
+            if not np.all(np.isfinite(tau)):
+                result.diverged, result.diverged_at, result.diverged_reason = True, t, "non-finite commanded torque"
+                break
+            ser.t[k] = t
+            ser.q[k] = q
+            ser.v[k] = v
+            ser.tau[k] = tau
+            ser.tau_levels[k] = out.tau
+            ser.tau_raw[k] = out.tau_raw
+            ser.gravity[k] = state.g
+            ser.gate[k] = out.gate
+            ser.act_min[k] = out.act_min
+            ser.leak_acc[k] = out.leak_acc
+            ser.leak_force[k] = out.leak_force
+            for i, ev in enumerate(evals):
+                ser.error[k, i] = float(np.sqrt(ev.error @ ev.error))
+                ser.potential[k, i] = ev.potential
+                ser.z[k, i] = ev.z
+            if dec is not None:
+                ser.kinetic[k, regular] = compensation.kinetic_energies(dec, v)
+            plant.step(tau)
+        else:
+            k = N
+    result.wall_s = time.perf_counter() - wall0
+    if k < N:
+        result.series = ser.truncate(k)
+    return result
+
+
+def _diverged(q: np.ndarray, v: np.ndarray, vmax: float) -> str | None:
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        return "non-finite joint state"
+    fastest = float(np.max(np.abs(v))) if v.size else 0.0
+    if fastest > vmax:
+        return f"joint velocity {fastest:.3g} rad/s exceeds sim.max_joint_velocity = {vmax:g}"
+    return None
+
+
+__all__ = ["Compliance", "Controller", "RunResult", "Series", "simulate"]

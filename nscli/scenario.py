@@ -1,0 +1,460 @@
+"""Scenario files (YAML, ``schema: 1``): loading, validation, defaults.
+
+Everything is checked when the file is loaded, before anything runs; a bad value raises
+:class:`~nscli.errors.ScenarioError` naming the file, the key path and what would be
+valid. The loader returns a :class:`Scenario` whose ``resolved`` dict is the file with
+every default filled in (it is stored with the results).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import activation as act_mod
+from .activation import Activation
+from .errors import NscliError, ScenarioError, did_you_mean
+from .projectors import METHODS, Continuous, DampedLeastSquares, Discontinuous, Projector
+from .robot import RobotModel, available_robots, load_robot_spec, spec_from_urdf
+from .tasks import KINDS, CartesianTask, JointLimit, JointTask, Manipulability, Task
+from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
+from .trajectory import Reference
+
+SCHEMA = 1
+_MISSING = object()
+
+TOP_KEYS = {"schema", "name", "description", "robot", "sim", "tasks", "projector", "controller", "metrics"}
+KIND_AXES = {
+    "cartesian_position": POSITION_AXES,
+    "cartesian_orientation": ORIENTATION_AXES,
+    "cartesian_pose": POSITION_AXES + ORIENTATION_AXES,
+}
+COMMON_TASK_KEYS = {"name", "kind", "stiffness", "damping"}
+TASK_KEYS = {
+    "cartesian_position": {"frame", "axes", "target", "trajectory"},
+    "cartesian_orientation": {"frame", "axes", "target", "trajectory"},
+    "cartesian_pose": {"frame", "axes", "target", "trajectory"},
+    "joint": {"joints", "target", "trajectory"},
+    "joint_limit": {"joint", "activation"},
+    "manipulability": {"of", "activation"},
+}
+
+
+@dataclass(frozen=True)
+class SimSpec:
+    dt: float  # [s]
+    duration: float  # [s]
+    gravity: tuple[float, float, float]  # [m/s^2]
+    max_joint_velocity: float  # [rad/s]; faster means the run diverged
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+@dataclass(frozen=True)
+class ProjectorSpec:
+    method: str
+    weighting: str  # dynamic | identity
+    shape: str  # cubic | linear
+    epsilon: float
+    damping: float
+    singular: Activation  # continuous: A_des(sigma)
+
+    def build(self) -> Projector:
+        if self.method == "continuous":
+            return Continuous(self.singular)
+        if self.method == "discontinuous":
+            return Discontinuous(self.epsilon)
+        return DampedLeastSquares(self.damping)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    coriolis_compensation: bool
+    gravity_compensation: bool
+
+
+@dataclass(frozen=True)
+class MetricsSpec:
+    settle_tol: float
+    torque_rate_limit: float  # [Nm/s]
+
+
+@dataclass
+class Scenario:
+    """A validated scenario; ``tasks`` are built against ``robot``."""
+
+    file: str
+    name: str
+    description: str
+    robot: RobotModel
+    q0: np.ndarray
+    sim: SimSpec
+    tasks: list[Task]
+    projector: ProjectorSpec
+    controller: ControllerSpec
+    metrics: MetricsSpec
+    resolved: dict[str, Any]
+
+    @property
+    def method(self) -> str:
+        return self.projector.method
+
+
+class _Reader:
+    """Typed access to a YAML node that fills defaults into the resolved copy."""
+
+    def __init__(self, file: str) -> None:
+        self.file = file
+
+    def fail(self, path: str, msg: str) -> None:
+        raise ScenarioError(self.file, path, msg)
+
+    def mapping(self, node: Any, path: str, known: set[str]) -> dict:
+        if not isinstance(node, dict):
+            self.fail(path, f"must be a mapping with keys {sorted(known)}, got {type(node).__name__}")
+        for k in node:
+            if k not in known:
+                self.fail(f"{path}.{k}" if path else str(k), f"unknown key; {did_you_mean(str(k), sorted(known))}")
+        return node
+
+    def get(self, node: dict, key: str, path: str, default: Any = _MISSING) -> Any:
+        if key not in node or node[key] is None:
+            if default is _MISSING:
+                self.fail(_join(path, key), "is required")
+            node[key] = copy.deepcopy(default)
+        return node[key]
+
+    def number(self, node, key, path, default=_MISSING, *, positive=False, nonneg=False) -> float:
+        v = self.get(node, key, path, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(_join(path, key), f"must be a finite number, got {v!r}")
+        if positive and v <= 0:
+            self.fail(_join(path, key), f"must be > 0, got {v!r}")
+        if nonneg and v < 0:
+            self.fail(_join(path, key), f"must be >= 0, got {v!r}")
+        return float(v)
+
+    def vector(self, node, key, path, length=None, default=_MISSING, *, nonneg=False, what="") -> np.ndarray:
+        v = self.get(node, key, path, default)
+        p = _join(path, key)
+        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            self.fail(p, f"must be a list of numbers, got {v!r}")
+        if length is not None and len(v) != length:
+            self.fail(p, f"has {len(v)} values, expected {length}{what}")
+        arr = np.array(v, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            self.fail(p, "values must be finite")
+        if nonneg and np.any(arr < 0):
+            self.fail(p, f"values must be >= 0, got {v}")
+        return arr
+
+    def gains(self, node, key, path, dim, default=_MISSING, what="") -> np.ndarray:
+        """A scalar (same for every coordinate) or one value per coordinate, >= 0."""
+        v = self.get(node, key, path, default)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if v < 0 or not math.isfinite(v):
+                self.fail(_join(path, key), f"must be >= 0, got {v!r}")
+            return np.full(dim, float(v))
+        return self.vector(node, key, path, dim, nonneg=True, what=what)
+
+    def choice(self, node, key, path, choices, default=_MISSING) -> str:
+        v = self.get(node, key, path, default)
+        if v not in choices:
+            self.fail(_join(path, key), f"{v!r} is not valid; {did_you_mean(str(v), list(choices))}")
+        return str(v)
+
+    def boolean(self, node, key, path, default=_MISSING) -> bool:
+        v = self.get(node, key, path, default)
+        if not isinstance(v, bool):
+            self.fail(_join(path, key), f"must be true or false, got {v!r}")
+        return v
+
+    def string(self, node, key, path, default=_MISSING) -> str:
+        v = self.get(node, key, path, default)
+        if not isinstance(v, str) or not v:
+            self.fail(_join(path, key), f"must be a non-empty string, got {v!r}")
+        return v
+
+
+def _join(path: str, key: str | int) -> str:
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    return f"{path}.{key}" if path else key
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read, validate and build a scenario file; ``overrides`` maps key paths to values."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(str(path), "", f"cannot read the file: {exc.strerror or exc}") from exc
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        raise ScenarioError(str(path), "", f"not valid YAML: {where}{getattr(exc, 'problem', exc)}") from exc
+    for key, value in (overrides or {}).items():
+        raw = set_key(raw, key, value, str(path))
+    return load_dict(raw, str(path), base=path.parent)
+
+
+def set_key(raw: Any, key: str, value: Any, file: str = "<overrides>") -> Any:
+    """Set a dotted key path (``projector.method``, ``tasks.0.stiffness``, ``tasks.tcp.damping``)."""
+    raw = copy.deepcopy(raw) if raw is not None else {}
+    parts = key.split(".")
+    node = raw
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            idx = _list_index(node, part, file, ".".join(parts[:i]))
+            if last:
+                node[idx] = value
+            else:
+                node = node[idx]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise ScenarioError(file, ".".join(parts[:i]), "cannot set a key below a scalar")
+    return raw
+
+
+def _list_index(node: list, part: str, file: str, path: str) -> int:
+    if part.lstrip("-").isdigit():
+        idx = int(part)
+        if -len(node) <= idx < len(node):
+            return idx
+        raise ScenarioError(file, path, f"index {idx} out of range (0..{len(node) - 1})")
+    names = [item.get("name") for item in node if isinstance(item, dict)]
+    if part in names:
+        return names.index(part)
+    raise ScenarioError(file, path, f"no item named {part!r}; {did_you_mean(part, [str(n) for n in names])}")
+
+
+def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
+    """Validate a scenario given as a dict (``file`` names it in errors)."""
+    rd = _Reader(file)
+    raw = copy.deepcopy(raw)
+    top = rd.mapping(raw, "", TOP_KEYS)
+    schema = rd.get(top, "schema", "")
+    if not isinstance(schema, int) or isinstance(schema, bool):
+        rd.fail("schema", f"must be an integer, got {schema!r}")
+    if schema > SCHEMA:
+        rd.fail("schema", f"version {schema} is newer than this nscli understands ({SCHEMA}); upgrade nscli")
+    if schema < 1:
+        rd.fail("schema", f"must be {SCHEMA}")
+    name = rd.string(top, "name", "", Path(file).stem)
+    description = str(rd.get(top, "description", "", ""))
+
+    robot = _robot(rd, top, base)
+    rnode = top["robot"]
+    q0 = rd.vector(rnode, "q0", "robot", robot.nv, default=robot.default_posture().tolist(),
+                   what=f" (one per controlled joint of {robot.name}: {robot.joint_names})")
+
+    snode = rd.mapping(rd.get(top, "sim", "", {}), "sim", {"dt", "duration", "gravity", "max_joint_velocity"})
+    dt = rd.number(snode, "dt", "sim", 0.001, positive=True)
+    duration = rd.number(snode, "duration", "sim", 2.0, positive=True)
+    if duration < dt:
+        rd.fail("sim.duration", f"must be at least one step (dt = {dt})")
+    sim = SimSpec(
+        dt, duration,
+        tuple(rd.vector(snode, "gravity", "sim", 3, [0.0, 0.0, -9.81]).tolist()),  # type: ignore[arg-type]
+        rd.number(snode, "max_joint_velocity", "sim", 100.0, positive=True),
+    )
+
+    pnode = rd.mapping(rd.get(top, "projector", "", {}), "projector",
+                       {"method", "weighting", "shape", "epsilon", "damping", "singular"})
+    method = rd.choice(pnode, "method", "projector", list(METHODS), "continuous")
+    shape = rd.choice(pnode, "shape", "projector", list(act_mod.SHAPES), "cubic")
+    sing = rd.mapping(rd.get(pnode, "singular", "projector", {}), "projector.singular", {"start", "full"})
+    s0 = rd.number(sing, "start", "projector.singular", 0.0, nonneg=True)
+    s1 = rd.number(sing, "full", "projector.singular", 0.01, positive=True)
+    if s1 <= s0:
+        rd.fail("projector.singular.full", f"must be greater than start ({s0})")
+    proj = ProjectorSpec(
+        method,
+        rd.choice(pnode, "weighting", "projector", ["dynamic", "identity"], "dynamic"),
+        shape,
+        rd.number(pnode, "epsilon", "projector", 1e-4, positive=True),
+        rd.number(pnode, "damping", "projector", 0.05, positive=True),
+        Activation(s0, s1, shape),
+    )
+
+    cnode = rd.mapping(rd.get(top, "controller", "", {}), "controller", {"coriolis_compensation", "gravity_compensation"})
+    controller = ControllerSpec(
+        rd.boolean(cnode, "coriolis_compensation", "controller", False),
+        rd.boolean(cnode, "gravity_compensation", "controller", True),
+    )
+    mnode = rd.mapping(rd.get(top, "metrics", "", {}), "metrics", {"settle_tol", "torque_rate_limit"})
+    metrics = MetricsSpec(
+        rd.number(mnode, "settle_tol", "metrics", 1e-3, positive=True),
+        rd.number(mnode, "torque_rate_limit", "metrics", 1000.0, positive=True),
+    )
+
+    tasks = _tasks(rd, top, robot, shape)
+    if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
+        rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
+    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw)
+
+
+def _robot(rd: _Reader, top: dict, base: Path | None) -> RobotModel:
+    rnode = rd.mapping(rd.get(top, "robot", ""), "robot", {"name", "urdf", "q0"})
+    if ("name" in rnode) == ("urdf" in rnode):
+        rd.fail("robot", "give exactly one of `name` (a robot of robots/) or `urdf` (a file)")
+    try:
+        if "urdf" in rnode:
+            urdf = (base or Path.cwd()) / str(rnode["urdf"])
+            if not urdf.is_file():
+                rd.fail("robot.urdf", f"file not found: {rnode['urdf']}")
+            return RobotModel(spec_from_urdf(urdf))
+        name = rd.string(rnode, "name", "robot")
+        robots = available_robots(base)
+        if name not in robots:
+            rd.fail("robot.name", f"{name!r} is not a known robot; {did_you_mean(name, sorted(robots))}")
+        return RobotModel(load_robot_spec(robots[name]))
+    except ScenarioError:
+        raise
+    except NscliError as exc:
+        rd.fail("robot", str(exc))
+    raise AssertionError  # unreachable
+
+
+def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str) -> list[Task]:
+    items = rd.get(top, "tasks", "")
+    if not isinstance(items, list) or not items:
+        rd.fail("tasks", "must be a non-empty list (the first entry is the highest priority level)")
+    tasks: list[Task] = []
+    names: list[str] = []
+    for i, node in enumerate(items):
+        path = f"tasks[{i}]"
+        if not isinstance(node, dict):
+            rd.fail(path, "must be a mapping with at least `name` and `kind`")
+        kind = rd.choice(node, "kind", path, list(KINDS))
+        rd.mapping(node, path, COMMON_TASK_KEYS | TASK_KEYS[kind])
+        name = rd.string(node, "name", path)
+        if name in names:
+            rd.fail(f"{path}.name", f"{name!r} is used by tasks[{names.index(name)}] already; names must be unique")
+        names.append(name)
+        tasks.append(_task(rd, node, path, kind, name, robot, shape, tasks))
+    return tasks
+
+
+def _task(rd, node, path, kind, name, robot: RobotModel, shape, earlier: list[Task]) -> Task:
+    n = robot.nv
+    if kind in KIND_AXES:
+        frame = rd.string(node, "frame", path)
+        if frame not in robot.frames:
+            rd.fail(f"{path}.frame", f"{frame!r} is not a frame of {robot.name}; {did_you_mean(frame, robot.user_frames())}")
+        allowed = KIND_AXES[kind]
+        axes = rd.get(node, "axes", path, list(allowed))
+        if not isinstance(axes, list) or not axes or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
+            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {axes!r}")
+        rows = sorted(AXES[a] for a in axes)
+        npos = sum(r < 3 for r in rows)
+        ref_dim = npos + (3 if any(r >= 3 for r in rows) else 0)
+        parts = [f"{npos} position value(s) for {[a for a in POSITION_AXES if a in axes]} [m]"] if npos else []
+        parts += ["roll, pitch, yaw [rad]"] if ref_dim > npos else []
+        what = " (" + " + ".join(parts) + ")"
+        ref = _reference(rd, node, path, ref_dim, what)
+        K = rd.gains(node, "stiffness", path, len(rows), what=f" (one per axis {axes})")
+        D = rd.gains(node, "damping", path, len(rows), what=f" (one per axis {axes})")
+        return CartesianTask(name, kind, robot.frame_id(frame), rows, K, D, ref)
+    if kind == "joint":
+        joints = rd.get(node, "joints", path, list(robot.joint_names))
+        if not isinstance(joints, list) or not joints:
+            rd.fail(f"{path}.joints", "must be a non-empty list of joint names")
+        for j, jn in enumerate(joints):
+            if jn not in robot.joint_names:
+                rd.fail(f"{path}.joints[{j}]", f"{jn!r} is not a controlled joint of {robot.name}; {did_you_mean(str(jn), robot.joint_names)}")
+        idx = [robot.joint_names.index(j) for j in joints]
+        ref = _reference(rd, node, path, len(idx), f" (one per joint {joints})")
+        K = rd.gains(node, "stiffness", path, len(idx), what=f" (one per joint {joints})")
+        D = rd.gains(node, "damping", path, len(idx), what=f" (one per joint {joints})")
+        return JointTask(name, n, idx, K, D, ref)
+    K = rd.number(node, "stiffness", path, nonneg=True)
+    D = rd.number(node, "damping", path, nonneg=True)
+    activation = _activation(rd, node, path, shape, kind)
+    if kind == "joint_limit":
+        jn = rd.string(node, "joint", path)
+        if jn not in robot.joint_names:
+            rd.fail(f"{path}.joint", f"{jn!r} is not a controlled joint of {robot.name}; {did_you_mean(jn, robot.joint_names)}")
+        return JointLimit(name, n, robot.joint_names.index(jn), activation, K, D)
+    of = rd.string(node, "of", path)
+    cart = {t.name: t for t in earlier if isinstance(t, CartesianTask)}
+    others = [t.name for t in earlier]
+    if of not in cart:
+        rd.fail(f"{path}.of", f"{of!r} must name a Cartesian task listed above this one; {did_you_mean(of, list(cart) or others or ['<none>'])}"
+                if cart else f"{of!r}: no Cartesian task is listed above this one")
+    return Manipulability(name, cart[of], activation, K, D)
+
+
+def _activation(rd: _Reader, node: dict, path: str, shape: str, kind: str) -> Activation:
+    p = f"{path}.activation"
+    a = rd.mapping(rd.get(node, "activation", path), p,
+                   {"start", "full", "n_max", "direction", "shape", "torque_rate_max", "z_rate_max", "tau_sec_max"})
+    shape = rd.choice(a, "shape", p, list(act_mod.SHAPES), shape)
+    has = {k for k in ("start", "full", "n_max", "torque_rate_max") if k in a}
+    if has == {"start", "full"}:
+        s, f = rd.number(a, "start", p), rd.number(a, "full", p)
+        if s == f:
+            rd.fail(f"{p}.full", "must differ from start")
+        if "direction" in a:
+            d = rd.choice(a, "direction", p, ["increasing", "decreasing"])
+            if (d == "increasing") != (f > s):
+                rd.fail(f"{p}.direction", f"{d!r} contradicts start={s} and full={f}")
+        return Activation(s, f, shape)
+    one = has & {"start", "full"}
+    rate = has & {"n_max", "torque_rate_max"}
+    if len(one) != 1 or len(rate) != 1:
+        rd.fail(p, "give {start, full}, or one of start/full with n_max (N'_max), or one of start/full with "
+                   "torque_rate_max, z_rate_max and tau_sec_max (2012 eq. (20))")
+    default_dir = "decreasing" if kind in ("manipulability",) else _MISSING
+    direction = rd.choice(a, "direction", p, ["increasing", "decreasing"], default_dir)
+    if "n_max" in rate:
+        n_max = rd.number(a, "n_max", p, positive=True)
+    else:
+        n_max = act_mod.n_max_from_budget(
+            rd.number(a, "torque_rate_max", p, positive=True),
+            rd.number(a, "z_rate_max", p, positive=True),
+            rd.number(a, "tau_sec_max", p, positive=True),
+        )
+    end = rd.number(a, next(iter(one)), p)
+    return act_mod.from_n_max(
+        start=end if "start" in one else None, full=end if "full" in one else None,
+        n_max=n_max, increasing=direction == "increasing", shape=shape,
+    )
+
+
+def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str) -> Reference:
+    if ("target" in node) == ("trajectory" in node):
+        rd.fail(path, "give exactly one of `target` (constant) or `trajectory`")
+    if "target" in node:
+        return Reference.constant(rd.vector(node, "target", path, dim, what=what))
+    p = f"{path}.trajectory"
+    tr = rd.mapping(node["trajectory"], p, {"kind", "waypoints"})
+    kind = rd.choice(tr, "kind", p, ["linear", "min_jerk"], "min_jerk")
+    wps = rd.get(tr, "waypoints", p)
+    if not isinstance(wps, list) or len(wps) < 2:
+        rd.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")
+    times, values = [], []
+    for k, wp in enumerate(wps):
+        wpath = f"{p}.waypoints[{k}]"
+        rd.mapping(wp, wpath, {"t", "value"})
+        t = rd.number(wp, "t", wpath, nonneg=True)
+        if times and t <= times[-1]:
+            rd.fail(f"{wpath}.t", f"times must increase strictly ({t} after {times[-1]})")
+        times.append(t)
+        values.append(rd.vector(wp, "value", wpath, dim, what=what))
+    return Reference(kind, tuple(times), np.array(values))

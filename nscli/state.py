@@ -1,0 +1,102 @@
+"""One state object per control step.
+
+:class:`State` owns the Pinocchio data of a run. ``update(t, q, v)`` computes, once per
+step, everything downstream code reads: frame placements and Jacobians, the inertia
+matrix M and its Cholesky factor, gravity torques, and (when asked) the Coriolis matrix.
+Tasks and projectors accept only a State, so nothing recomputes kinematics on its own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import RobotModel
+
+LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+class State:
+    """Kinematics and dynamics at (t, q, v).
+
+    Attributes:
+        t: simulation time [s].
+        q, v: joint positions [rad or m] and velocities, shape (n,).
+        M: joint-space inertia matrix, (n, n).
+        L: lower Cholesky factor of M (M = L L^T), (n, n).
+        Linv: inverse of L, (n, n); the dynamically consistent metric is ``J Linv^T``.
+        g: gravity torques g(q), (n,).
+        C: Coriolis/centrifugal matrix with Mdot - 2C skew (only if ``need_coriolis``).
+    """
+
+    def __init__(self, robot: RobotModel, gravity: np.ndarray, need_coriolis: bool = False) -> None:
+        self.robot = robot
+        self.model = robot.model.copy()
+        self.model.gravity.linear = np.asarray(gravity, dtype=float)
+        self.data = self.model.createData()
+        self.n = robot.nv
+        self.need_coriolis = need_coriolis
+        self.t = 0.0
+        self.q = np.zeros(self.n)
+        self.v = np.zeros(self.n)
+        self._jac: dict[int, np.ndarray] = {}
+
+    def update(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        m, d = self.model, self.data
+        self.t = t
+        self.q = q
+        self.v = v
+        pin.computeJointJacobians(m, d, q)  # also forward kinematics
+        pin.updateFramePlacements(m, d)
+        M = pin.crba(m, d, q)
+        self.M = np.triu(M) + np.triu(M, 1).T  # symmetric whatever the binding fills
+        self.g = pin.computeGeneralizedGravity(m, d, q).copy()
+        self.L = np.linalg.cholesky(self.M)
+        self.Linv = np.linalg.inv(self.L)
+        if self.need_coriolis:
+            self.C = pin.computeCoriolisMatrix(m, d, q, v).copy()
+        self._jac.clear()
+
+    # --- kinematics -------------------------------------------------------------------
+    def frame_jacobian(self, fid: int) -> np.ndarray:
+        """6 x n frame Jacobian [linear; angular] in LOCAL_WORLD_ALIGNED, cached per step."""
+        J = self._jac.get(fid)
+        if J is None:
+            J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
+            self._jac[fid] = J
+        return J
+
+    def frame_position(self, fid: int) -> np.ndarray:
+        return self.data.oMf[fid].translation
+
+    def frame_rotation(self, fid: int) -> np.ndarray:
+        return self.data.oMf[fid].rotation
+
+    def frame_jacobian_derivative(self, fid: int) -> np.ndarray:
+        """dJ/dq of the LWA frame Jacobian, shape (6, n, n) with [:, :, k] = dJ/dq_k.
+
+        For joints j, k on the chain to the frame, with J_k = [v_k; w_k]:
+        dJ_j/dq_k = [w_k x v_j; w_k x w_j] if k is an ancestor of j, else [w_j x v_k; 0]
+        (the geometric Jacobian derivative; tested against finite differences).
+        """
+        J = self.frame_jacobian(fid)
+        n = self.n
+        H = np.zeros((6, n, n))
+        vlin, w = J[:3], J[3:]
+        for k in range(n):
+            for j in range(n):
+                if k < j:
+                    H[:3, j, k] = np.cross(w[:, k], vlin[:, j])
+                    H[3:, j, k] = np.cross(w[:, k], w[:, j])
+                else:
+                    H[:3, j, k] = np.cross(w[:, j], vlin[:, k])
+        return H
+
+    # --- metric -----------------------------------------------------------------------
+    def tilde(self, J: np.ndarray) -> np.ndarray:
+        """J L^{-T}: the Jacobian in coordinates where the metric M^{-1} is the identity."""
+        return J @ self.Linv.T
+
+    def minv_times(self, x: np.ndarray) -> np.ndarray:
+        """M^{-1} x through the Cholesky factor."""
+        return self.Linv.T @ (self.Linv @ x)

@@ -1,0 +1,29 @@
+"""Task and constraint kinds, one module each."""
+
+from .base import Compliance, Task, TaskEval, UnilateralConstraint
+from .cartesian import CartesianTask
+from .joint import JointTask
+from .joint_limit import JointLimit
+from .manipulability import Manipulability
+
+#: kind name -> one-line description (``nscli list tasks``)
+KINDS = {
+    "cartesian_position": "position of a frame origin, world axes subset [m]",
+    "cartesian_orientation": "orientation of a frame, rotation vector log3(R Rd^T), axes rx/ry/rz [rad]",
+    "cartesian_pose": "position and orientation of a frame, axes x y z rx ry rz",
+    "joint": "joint positions of a subset of joints [rad or m]",
+    "joint_limit": "unilateral: joint end stop, z = joint position",
+    "manipulability": "unilateral: singularity avoidance, z = sqrt(det(J J^T)) of another task",
+}
+
+__all__ = [
+    "KINDS",
+    "CartesianTask",
+    "Compliance",
+    "JointLimit",
+    "JointTask",
+    "Manipulability",
+    "Task",
+    "TaskEval",
+    "UnilateralConstraint",
+]

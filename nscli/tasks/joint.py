@@ -1,0 +1,29 @@
+"""Joint-space compliance on a subset of joints (2013 Sec. VII, level 3: joint 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..state import State
+from .base import Compliance, TaskEval
+
+
+class JointTask(Compliance):
+    """x = q[idx]; J = selection rows of the identity."""
+
+    kind = "joint"
+
+    def __init__(self, name, n, idx, K, D, reference) -> None:
+        super().__init__(name, len(idx), K, D, reference)
+        self.idx = np.asarray(idx, dtype=int)
+        self.J = np.zeros((len(idx), n))
+        self.J[np.arange(len(idx)), self.idx] = 1.0
+
+    def jacobian(self, state: State) -> np.ndarray:
+        return self.J
+
+    def evaluate(self, state: State) -> TaskEval:
+        ref_x, ref_v = self.reference(state.t)
+        err = state.q[self.idx] - ref_x
+        F, V = self.force(err, state.v[self.idx] - ref_v)
+        return TaskEval(self.J, F, err, V)

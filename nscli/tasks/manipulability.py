@@ -1,0 +1,46 @@
+"""Singularity avoidance: z is the manipulability of another task's Jacobian.
+
+Dietrich et al. 2012, Sec. IV-A: a repulsive potential on the kinematic manipulability
+
+.. math::  w(q) = \\sqrt{\\det(J_t J_t^T)}
+
+of the Jacobian J_t of a Cartesian task t, active when w falls below ``start``. Its
+Jacobian is the gradient
+
+.. math::  \\partial w / \\partial q_k = w \\, \\mathrm{tr}\\big((J_t J_t^T)^{-1} J_t (\\partial J_t/\\partial q_k)^T\\big)
+
+with the analytic Jacobian derivative of :meth:`State.frame_jacobian_derivative`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..state import State
+from .base import TaskEval, UnilateralConstraint
+from .cartesian import CartesianTask
+
+
+class Manipulability(UnilateralConstraint):
+    kind = "manipulability"
+
+    def __init__(self, name, of: CartesianTask, activation, K, D) -> None:
+        super().__init__(name, activation, K, D)
+        self.of = of
+
+    def measure(self, state: State) -> tuple[float, np.ndarray]:
+        """(w, dw/dq) at ``state``."""
+        Jt = self.of.jacobian(state)  # (m, n)
+        A = Jt @ Jt.T
+        det = float(np.linalg.det(A))
+        w = float(np.sqrt(max(det, 0.0)))
+        H = state.frame_jacobian_derivative(self.of.frame_id)[self.of.rows]  # (m, n, n)
+        if w == 0.0:
+            return 0.0, np.zeros(state.n)
+        G = np.linalg.solve(A, Jt)  # (m, n): A^{-1} J
+        grad = w * np.einsum("ij,ijk->k", G, H)
+        return w, grad
+
+    def evaluate(self, state: State) -> TaskEval:
+        w, grad = self.measure(state)
+        return self.constraint_eval(grad[None, :], w, float(grad @ state.v))
