@@ -335,8 +335,9 @@ def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str) -> list[Task]:
     items = rd.get(top, "tasks", "")
     if not isinstance(items, list) or not items:
         rd.fail("tasks", "must be a non-empty list (the first entry is the highest priority level)")
-    tasks: list[Task] = []
+    tasks: list[Task | None] = []
     names: list[str] = []
+    deferred: list[tuple[int, dict, str, str]] = []
     for i, node in enumerate(items):
         path = f"tasks[{i}]"
         if not isinstance(node, dict):
@@ -347,11 +348,24 @@ def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str) -> list[Task]:
         if name in names:
             rd.fail(f"{path}.name", f"{name!r} is used by tasks[{names.index(name)}] already; names must be unique")
         names.append(name)
-        tasks.append(_task(rd, node, path, kind, name, robot, shape, tasks))
-    return tasks
+        if kind == "manipulability":  # refers to another task: built once all others exist
+            tasks.append(None)
+            deferred.append((i, node, path, name))
+        else:
+            tasks.append(_task(rd, node, path, kind, name, robot, shape))
+    cart = {t.name: t for t in tasks if isinstance(t, CartesianTask)}
+    for i, node, path, name in deferred:
+        K = rd.number(node, "stiffness", path, nonneg=True)
+        D = rd.number(node, "damping", path, nonneg=True)
+        activation = _activation(rd, node, path, shape, "manipulability")
+        of = rd.string(node, "of", path)
+        if of not in cart:
+            rd.fail(f"{path}.of", f"{of!r} is not a Cartesian task of this scenario; {did_you_mean(of, list(cart) or ['<none>'])}")
+        tasks[i] = Manipulability(name, cart[of], activation, K, D)
+    return [t for t in tasks if t is not None]
 
 
-def _task(rd, node, path, kind, name, robot: RobotModel, shape, earlier: list[Task]) -> Task:
+def _task(rd, node, path, kind, name, robot: RobotModel, shape) -> Task:
     n = robot.nv
     if kind in KIND_AXES:
         frame = rd.string(node, "frame", path)
@@ -386,18 +400,12 @@ def _task(rd, node, path, kind, name, robot: RobotModel, shape, earlier: list[Ta
     K = rd.number(node, "stiffness", path, nonneg=True)
     D = rd.number(node, "damping", path, nonneg=True)
     activation = _activation(rd, node, path, shape, kind)
-    if kind == "joint_limit":
+    if kind == "joint_limit":  # the only other constraint kind built here
         jn = rd.string(node, "joint", path)
         if jn not in robot.joint_names:
             rd.fail(f"{path}.joint", f"{jn!r} is not a controlled joint of {robot.name}; {did_you_mean(jn, robot.joint_names)}")
         return JointLimit(name, n, robot.joint_names.index(jn), activation, K, D)
-    of = rd.string(node, "of", path)
-    cart = {t.name: t for t in earlier if isinstance(t, CartesianTask)}
-    others = [t.name for t in earlier]
-    if of not in cart:
-        rd.fail(f"{path}.of", f"{of!r} must name a Cartesian task listed above this one; {did_you_mean(of, list(cart) or others or ['<none>'])}"
-                if cart else f"{of!r}: no Cartesian task is listed above this one")
-    return Manipulability(name, cart[of], activation, K, D)
+    raise AssertionError(kind)
 
 
 def _activation(rd: _Reader, node: dict, path: str, shape: str, kind: str) -> Activation:
