@@ -137,20 +137,22 @@ def simulate(sc: Scenario) -> RunResult:
             if gcomp:
                 tau = tau + state.g
             dec = None
-            if ctl.comp or ctl.energies:
+            if ctl.comp:
+                try:
+                    dec = ctl._decomposition(state)
+                except np.linalg.LinAlgError:
+                    result.diverged, result.diverged_at = True, t
+                    result.diverged_reason = "tau_mu needs full-rank levels (2013, Sec. V); a level Jacobian is singular"
+                    break
+                tmu = ctl.tau_mu(state, dec)
+                tau = tau + tmu
+                ser.tau_mu[k] = tmu
+            ser.step_ns[k] = perf() - t0  # controller compute; energies below are diagnostics
+            if dec is None and ctl.energies:
                 try:
                     dec = ctl._decomposition(state)
                 except np.linalg.LinAlgError:
                     dec = None
-            if ctl.comp and dec is None:
-                result.diverged, result.diverged_at = True, t
-                result.diverged_reason = "tau_mu needs full-rank levels (2013, Sec. V); a level Jacobian is singular"
-                break
-            if ctl.comp:
-                tmu = ctl.tau_mu(state, dec)
-                tau = tau + tmu
-                ser.tau_mu[k] = tmu
-            ser.step_ns[k] = perf() - t0
             if not np.all(np.isfinite(tau)):
                 result.diverged, result.diverged_at, result.diverged_reason = True, t, "non-finite commanded torque"
                 break

@@ -81,15 +81,13 @@ class State:
         """
         J = self.frame_jacobian(fid)
         n = self.n
-        H = np.zeros((6, n, n))
-        vlin, w = J[:3], J[3:]
-        for k in range(n):
-            for j in range(n):
-                if k < j:
-                    H[:3, j, k] = np.cross(w[:, k], vlin[:, j])
-                    H[3:, j, k] = np.cross(w[:, k], w[:, j])
-                else:
-                    H[:3, j, k] = np.cross(w[:, j], vlin[:, k])
+        vl, w = J[:3].T, J[3:].T  # (n, 3) columns as rows
+        below = np.tri(n, n, -1, dtype=bool)[:, :, None]  # [j, k]: k < j
+        lin = np.where(below, np.cross(w[None, :, :], vl[:, None, :]), np.cross(w[:, None, :], vl[None, :, :]))
+        ang = np.where(below, np.cross(w[None, :, :], w[:, None, :]), 0.0)
+        H = np.empty((6, n, n))
+        H[:3] = lin.transpose(2, 0, 1)
+        H[3:] = ang.transpose(2, 0, 1)
         return H
 
     # --- metric -----------------------------------------------------------------------

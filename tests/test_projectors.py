@@ -514,3 +514,98 @@ def test_real_scenario_tasks(method, weighting):
             L, Li = _metric(st, dynamic)
             ev2 = np.linalg.eigvalsh(Li @ Ns[1] @ L)
             np.testing.assert_allclose(ev2, [1.0 - a_lim, 1.0, 1.0, 1.0], atol=1e-10)
+
+
+# --- continuous method: singular directions (2012, Sec. III-E, eq. (21), (23)) -------------
+def _jacobian_with_singular_values(rng, st, dynamic, sigma):
+    """J with prescribed singular values of J~ = J L^-T (J itself for identity weighting)."""
+    n, m = st.n, len(sigma)
+    L, _ = _metric(st, dynamic)
+    U, _ = np.linalg.qr(rng.normal(size=(m, m)))
+    V, _ = np.linalg.qr(rng.normal(size=(n, m)))
+    Jt = U @ np.diag(sigma) @ V.T
+    return Jt @ L.T, V
+
+
+@pytest.mark.parametrize("dynamic", WEIGHTINGS)
+@pytest.mark.parametrize("robot_name,seed", CASES[:4])
+def test_partial_singular_direction(dynamic, robot_name, seed):
+    """A level with a singular value inside the sigma band: P~ = I - V A_des(sigma) V^T
+    (eq. (21)); v_k^T P~ = (1 - a_k) v_k^T (eq. (23)); levels below that are fully active
+    stay strict; continuous in sigma with slope <= N'_max of the sigma activation."""
+    st = make_state(robot_name, seed)
+    rng = np.random.default_rng(900 + seed)
+    n = st.n
+    L, Li = _metric(st, dynamic)
+    s_small = 0.004
+    J1, V = _jacobian_with_singular_values(rng, st, dynamic, [0.7, s_small])
+    a = np.array([1.0, SIGMA_ACT.value(s_small)])
+    assert 0.1 < a[1] < 0.9
+    tasks = [FakeTask("t1", J1, rng.normal(size=2)), regular(rng, 1, n, "t2"), regular(rng, 2, n, "t3")]
+    h = Hierarchy(tasks, Continuous(SIGMA_ACT), dynamic=dynamic)
+    evals = h.evaluate(st)
+    out = h.compute(st, evals)
+    assert out.act_min[0] == pytest.approx(a[1], rel=1e-9)
+    Ps = [Li @ N @ L for N in h.projectors(st, evals)]
+    np.testing.assert_allclose(Ps[1], np.eye(n) - V @ np.diag(a) @ V.T, atol=1e-10)
+    for k in range(2):
+        np.testing.assert_allclose(V[:, k] @ Ps[1], (1 - a[k]) * V[:, k], atol=1e-10)
+    for P in Ps:
+        ev = np.linalg.eigvalsh(0.5 * (P + P.T))
+        assert ev.min() >= -1e-10 and ev.max() <= 1 + 1e-10
+    np.testing.assert_allclose(Ps[2], _p_below_full_level(Ps[1], evals[1].J @ Li.T), atol=1e-9)
+    if dynamic:
+        ref = _leak_reference(st, evals, out.tau)
+        assert out.leak_acc[1] < 1e-9 * _leak_scale(st, evals[1], out.tau, 1)
+        assert ref[0] > 1e-6 * _leak_scale(st, evals[0], out.tau, 0)  # the fading direction leaks
+    # the discontinuous method keeps the direction (sigma >= epsilon) or drops it
+    for s2, a2 in ((s_small, 1.0), (5e-5, 0.0)):
+        Jd, Vd = _jacobian_with_singular_values(np.random.default_rng(seed), st, dynamic, [0.7, s2])
+        hd = Hierarchy([FakeTask("t1", Jd, np.ones(2))] + tasks[1:], Discontinuous(1e-4), dynamic)
+        Pd = Li @ hd.projectors(st, hd.evaluate(st))[1] @ L
+        np.testing.assert_allclose(Pd, np.eye(n) - Vd @ np.diag([1.0, a2]) @ Vd.T, atol=1e-9)
+    # continuity in sigma
+    ds = SIGMA_ACT.full / 300
+    sweep = np.arange(0.0, 1.3 * SIGMA_ACT.full, ds)
+    prev = None
+    worst = 0.0
+    for s2 in sweep:
+        Js, _ = _jacobian_with_singular_values(np.random.default_rng(seed), st, dynamic, [0.7, float(s2)])
+        hs = Hierarchy([FakeTask("t1", Js, np.ones(2))] + tasks[1:], Continuous(SIGMA_ACT), dynamic)
+        P = Li @ hs.projectors(st, hs.evaluate(st))[1] @ L
+        if prev is not None:
+            worst = max(worst, np.linalg.norm(P - prev, 2))
+        prev = P
+    assert worst <= SIGMA_ACT.n_max * ds * (1 + 1e-6) + 1e-9
+    assert worst == pytest.approx(SIGMA_ACT.n_max * ds, rel=1e-3)
+
+
+@pytest.mark.parametrize("dynamic", WEIGHTINGS)
+@pytest.mark.parametrize("robot_name,seed", [("planar4", 31), ("planar3", 32)])
+def test_projected_torque_rate_bound(dynamic, robot_name, seed):
+    """2012 eq. (16)-(20) in the hierarchy: below a 1-D constraint, the projected torque of
+    the next level changes by -(a(z+dz) - a(z)) (L v)(v^T L^-1 tau_sec), so
+    |d tau / dz| <= N'_max |L v| |v^T L^-1 tau_sec|, attained at the middle of the band."""
+    st = make_state(robot_name, seed)
+    rng = np.random.default_rng(seed)
+    n = st.n
+    n_max = 5.0
+    act = Activation(0.2, 0.2 + 1.5 / n_max)
+    Jc, Fc = rng.normal(size=(1, n)), rng.normal(size=1)
+    J2, F2 = rng.normal(size=(2, n)), rng.normal(size=2)
+    L, Li = _metric(st, dynamic)
+    dz = act.width / 300
+    zs = act.start - 0.1 * act.width + dz * np.arange(361)
+    taus = []
+    for z in zs:
+        h = Hierarchy([FakeTask("c", Jc, Fc, act, float(z)), FakeTask("t2", J2, F2)], Continuous(SIGMA_ACT), dynamic)
+        taus.append(h.compute(st, h.evaluate(st)).tau[1])
+    taus = np.array(taus)
+    rate = np.linalg.norm(np.diff(taus, axis=0), axis=1) / dz
+    Jt = Jc @ Li.T
+    v = Jt[0] / np.linalg.norm(Jt)
+    tau_sec = J2.T @ F2
+    bound = n_max * np.linalg.norm(L @ v) * abs(v @ Li @ tau_sec)
+    assert np.max(rate) <= bound * (1 + 1e-8)
+    assert np.max(rate) == pytest.approx(bound, rel=1e-4)
+    np.testing.assert_allclose(taus[0], tau_sec, atol=1e-9)  # before the band: unprojected

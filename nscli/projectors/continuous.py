@@ -29,4 +29,6 @@ class Continuous(Projector):
 
     def direction_activation(self, sigma: np.ndarray) -> np.ndarray:
         act = self.sigma_activation
+        if sigma.size == 1:
+            return np.array([act.value(float(sigma[0]))])
         return np.array([act.value(float(s)) for s in sigma])
