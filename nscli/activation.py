@@ -92,7 +92,7 @@ def n_max_from_budget(tau_rate_max: float, z_rate_max: float, tau_sec_max: float
 
 
 def from_n_max(
-    *, start: float | None, full: float | None, n_max: float, increasing: bool, shape: str
+    *, start: float | None = None, full: float | None = None, n_max: float, increasing: bool, shape: str = "cubic"
 ) -> Activation:
     """Build an :class:`Activation` from one end of the interval and ``N'_max``."""
     width = interval_from_n_max(n_max, shape) * (1.0 if increasing else -1.0)

@@ -100,8 +100,8 @@ class Controller:
         if speed == 0.0:
             return np.zeros(state.n)
         u = state.v / speed
-        self.state_p.update(state.t, state.q + FD_STEP * u, state.v)
-        self.state_m.update(state.t, state.q - FD_STEP * u, state.v)
+        self.state_p.update(state.t, state.q + FD_STEP * u, state.v, kinematics_only=True)
+        self.state_m.update(state.t, state.q - FD_STEP * u, state.v, kinematics_only=True)
         return compensation.tau_mu(dec, self._decomposition(self.state_p), self._decomposition(self.state_m),
                                    FD_STEP, state.M, state.C, state.v)
 

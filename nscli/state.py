@@ -41,7 +41,8 @@ class State:
         self.v = np.zeros(self.n)
         self._jac: dict[int, np.ndarray] = {}
 
-    def update(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+    def update(self, t: float, q: np.ndarray, v: np.ndarray, kinematics_only: bool = False) -> None:
+        """Recompute everything at (t, q, v); ``kinematics_only``: Jacobians and M only."""
         m, d = self.model, self.data
         self.t = t
         self.q = q
@@ -50,12 +51,14 @@ class State:
         pin.updateFramePlacements(m, d)
         M = pin.crba(m, d, q)
         self.M = np.triu(M) + np.triu(M, 1).T  # symmetric whatever the binding fills
+        self._jac.clear()
+        if kinematics_only:
+            return
         self.g = pin.computeGeneralizedGravity(m, d, q).copy()
         self.L = np.linalg.cholesky(self.M)
         self.Linv = np.linalg.inv(self.L)
         if self.need_coriolis:
             self.C = pin.computeCoriolisMatrix(m, d, q, v).copy()
-        self._jac.clear()
 
     # --- kinematics -------------------------------------------------------------------
     def frame_jacobian(self, fid: int) -> np.ndarray:
