@@ -21,22 +21,25 @@ from .robot import RobotModel, erd_share_dir
 
 @contextmanager
 def _quiet_fd1():
-    """PyBullet prints C-level banners to fd 1; keep the CLI output clean."""
+    """PyBullet prints C-level banners (fd 1 and 2); keep the CLI output clean."""
     try:
-        fd = os.dup(1)
+        saved = [os.dup(1), os.dup(2)]
     except OSError:
         yield
         return
     try:
         with open(os.devnull, "w") as null:
             os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
             try:
                 yield
             finally:
                 _flush_c_stdout()
     finally:
-        os.dup2(fd, 1)
-        os.close(fd)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved:
+            os.close(fd)
 
 
 def _flush_c_stdout() -> None:

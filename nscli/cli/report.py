@@ -52,7 +52,10 @@ def fmt(v: Any) -> str:
 
 
 def console() -> Console:
-    return Console(highlight=False, soft_wrap=True)
+    """Rich console; wide enough for the metric names when output is not a terminal."""
+    import sys
+
+    return Console(highlight=False, width=None if sys.stdout.isatty() else 140)
 
 
 def run_table(doc: dict[str, Any]) -> Table:
