@@ -16,6 +16,13 @@ from .robot import RobotModel
 LWA = pin.LOCAL_WORLD_ALIGNED
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (3), broadcasting; np.cross without its axis handling cost."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 class State:
     """Kinematics and dynamics at (t, q, v).
 
@@ -86,8 +93,8 @@ class State:
         n = self.n
         vl, w = J[:3].T, J[3:].T  # (n, 3) columns as rows
         below = np.tri(n, n, -1, dtype=bool)[:, :, None]  # [j, k]: k < j
-        lin = np.where(below, np.cross(w[None, :, :], vl[:, None, :]), np.cross(w[:, None, :], vl[None, :, :]))
-        ang = np.where(below, np.cross(w[None, :, :], w[:, None, :]), 0.0)
+        lin = np.where(below, _cross(w[None, :, :], vl[:, None, :]), _cross(w[:, None, :], vl[None, :, :]))
+        ang = np.where(below, _cross(w[None, :, :], w[:, None, :]), 0.0)
         H = np.empty((6, n, n))
         H[:3] = lin.transpose(2, 0, 1)
         H[3:] = ang.transpose(2, 0, 1)
