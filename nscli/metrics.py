@@ -64,6 +64,7 @@ def compute(res: RunResult) -> dict[str, Any]:
     out["torque_rate_max"] = (out["torque_jump_max"] or 0.0) / dt
     out["torque_rate_violations"] = int(np.sum(jump / dt > sc.metrics.torque_rate_limit))
     out["torque_max"] = _max(np.abs(s.tau)) if N else None
+    out["torque_saturation_steps"] = int(np.sum(s.saturated))
     lower = s.tau_levels[:, 1:].sum(axis=1)  # (N, n) all levels below the first, projected
     out["projected_torque_rate_max"] = (_max(np.abs(np.diff(lower, axis=0))) or 0.0) / dt if N > 1 else 0.0
     raw_lower = s.tau_raw[:, 1:].sum(axis=1)
@@ -100,6 +101,13 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["time_full"] = float(np.sum(a >= FULL) * dt)
             L["z_max"] = _max(s.z[:, i])
             L["z_min"] = _f(np.min(s.z[:, i])) if N else None
+            act = task.activation
+            engaged = (s.z[:, i] - act.start) / act.width > 0.0
+            L["contact_episodes"] = int(np.sum(engaged[1:] & ~engaged[:-1]) + (1 if N and engaged[0] else 0))
+            L["time_in_contact_zone"] = float(np.sum(engaged) * dt)
+            if task.kind in ("collision", "self_collision"):
+                L["min_distance"] = _f(np.min(s.distance[:, i])) if N else None
+                L["penetration_max"] = max(0.0, -(L["min_distance"] or 0.0))
         else:
             e = s.error[:, i]
             L["error_final"] = _f(e[-1]) if N else None

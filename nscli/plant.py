@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import tempfile
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from pathlib import Path
@@ -68,8 +69,10 @@ class Plant:
         p.setTimeStep(float(dt), physicsClientId=cid)
         p.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=cid)
         urdf = robot.spec.urdf
-        if "package://" in urdf.read_text():
-            os.environ.setdefault("ROS_PACKAGE_PATH", str(erd_share_dir().parent))
+        self._tmp = None
+        if robot.spec.locked_joints or "package://" in urdf.read_text():
+            self._tmp = tempfile.TemporaryDirectory(prefix="nscli-urdf-")
+            urdf = _plant_urdf(urdf, robot.spec.locked_joints, Path(self._tmp.name))
         with _quiet_fd1():
             self.body = p.loadURDF(str(urdf), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
         nj = p.getNumJoints(self.body, physicsClientId=cid)
@@ -88,10 +91,6 @@ class Plant:
         movable = [j for j in range(nj) if p.getJointInfo(self.body, j, physicsClientId=cid)[2] != p.JOINT_FIXED]
         # free every motor (pybullet's default velocity motors would act as brakes)
         p.setJointMotorControlArray(self.body, movable, p.VELOCITY_CONTROL, forces=[0.0] * len(movable), physicsClientId=cid)
-        for name, val in robot.spec.locked_joints.items():
-            j = by_name[name]
-            p.resetJointState(self.body, j, val, 0.0, physicsClientId=cid)
-            p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, targetPosition=val, force=1e6, physicsClientId=cid)
         for j, qj in zip(self.idx, q0):
             p.resetJointState(self.body, j, float(qj), 0.0, physicsClientId=cid)
 
@@ -111,9 +110,52 @@ class Plant:
             self.p.disconnect(physicsClientId=self.cid)
         except Exception:
             pass
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
 
     def __enter__(self) -> Plant:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _plant_urdf(urdf: Path, locked: dict[str, float], folder: Path) -> Path:
+    """A copy of ``urdf`` with locked joints made fixed at their value and
+    ``package://`` URIs made absolute (a copied URDF cannot resolve them otherwise)."""
+    import pinocchio as pin
+
+    root = ET.parse(urdf).getroot()
+    for j in root.iter("joint"):
+        name = j.get("name")
+        if name not in locked or j.get("type") == "fixed":
+            continue
+        q = float(locked[name])
+        org = j.find("origin")
+        xyz = np.array([float(x) for x in (org.get("xyz", "0 0 0") if org is not None else "0 0 0").split()])
+        rpy = np.array([float(x) for x in (org.get("rpy", "0 0 0") if org is not None else "0 0 0").split()])
+        ax_el = j.find("axis")
+        axis = np.array([float(x) for x in (ax_el.get("xyz", "1 0 0") if ax_el is not None else "1 0 0").split()])
+        axis /= np.linalg.norm(axis)
+        M = pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
+        if j.get("type") == "prismatic":
+            motion = pin.SE3(np.eye(3), q * axis)
+        else:
+            motion = pin.SE3(pin.AngleAxis(q, axis).matrix(), np.zeros(3))
+        M = M * motion
+        if org is None:
+            org = ET.SubElement(j, "origin")
+        org.set("xyz", " ".join(repr(float(x)) for x in M.translation))
+        org.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(M.rotation)))
+        j.set("type", "fixed")
+        for tag in ("axis", "limit", "dynamics", "mimic", "calibration", "safety_controller"):
+            for el in j.findall(tag):
+                j.remove(el)
+    text = ET.tostring(root, encoding="unicode")
+    if "package://" in text:
+        share = erd_share_dir()
+        text = text.replace("package://example-robot-data/", str(share) + "/")
+    out = folder / urdf.name
+    out.write_text(text)
+    return out

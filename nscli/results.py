@@ -93,12 +93,18 @@ def timeseries_frame(res: RunResult) -> pd.DataFrame:
         cols[f"activation_min.{task.name}"] = s.act_min[:, i]
         if task.is_constraint:
             cols[f"z.{task.name}"] = s.z[:, i]
+            if task.kind in ("collision", "self_collision"):
+                cols[f"distance.{task.name}"] = s.distance[:, i]
+                for w, side in enumerate(("robot", "other")):
+                    for c, ax in enumerate("xyz"):
+                        cols[f"nearest.{task.name}.{side}.{ax}"] = s.points[:, i, w, c]
             cols[f"n_des.{task.name}"] = 1.0 - s.gate[:, i]
         cols[f"leak.{task.name}"] = s.leak_acc[:, i]
         cols[f"leak_force.{task.name}"] = s.leak_force[:, i]
         cols[f"potential.{task.name}"] = s.potential[:, i]
         cols[f"kinetic.{task.name}"] = s.kinetic[:, i]
         cols[f"energy.{task.name}"] = s.kinetic[:, i] + s.potential[:, i]
+    cols["saturated"] = s.saturated
     cols["step_time_us"] = s.step_ns / 1e3
     return pd.DataFrame(cols)
 

@@ -78,6 +78,10 @@ class RobotSpec:
     frames: dict[str, str] = field(default_factory=dict)
     default_posture: tuple[float, ...] | None = None
     description: str = ""
+    srdf: Path | None = None
+    srdf_state: str | None = None
+    collision_from_urdf: bool = False
+    collision_bodies: tuple = ()  # ((link, kind, params dict), ...) from the description
 
 
 def load_robot_spec(path: Path) -> RobotSpec:
@@ -88,7 +92,8 @@ def load_robot_spec(path: Path) -> RobotSpec:
         raise ScenarioError(str(path), "", f"cannot read robot description: {exc}") from exc
     if not isinstance(raw, dict):
         raise ScenarioError(str(path), "", "a robot description must be a mapping")
-    known = {"name", "urdf", "erd", "locked_joints", "frames", "default_posture", "description"}
+    known = {"name", "urdf", "erd", "srdf", "srdf_state", "locked_joints", "frames", "default_posture",
+             "description", "collision"}
     for k in raw:
         if k not in known:
             raise ScenarioError(str(path), str(k), f"unknown key; {did_you_mean(str(k), sorted(known))}")
@@ -99,6 +104,20 @@ def load_robot_spec(path: Path) -> RobotSpec:
     if not urdf.is_file():
         raise ScenarioError(str(path), "urdf" if "urdf" in raw else "erd", f"URDF not found: {urdf.name}")
     posture = raw.get("default_posture")
+    srdf = None
+    if "srdf" in raw:
+        srdf = ((path.parent / raw["srdf"]) if "urdf" in raw else erd_share_dir() / str(raw["srdf"])).resolve()
+        if not srdf.is_file():
+            raise ScenarioError(str(path), "srdf", f"SRDF not found: {srdf.name}")
+    coll = raw.get("collision") or {}
+    if not isinstance(coll, dict) or any(k not in ("from_urdf", "bodies") for k in coll):
+        raise ScenarioError(str(path), "collision", "must be a mapping with keys from_urdf (bool) and bodies (list)")
+    bodies = []
+    for i, b in enumerate(coll.get("bodies") or []):
+        kinds = [k for k in ("sphere", "capsule") if k in (b or {})]
+        if not isinstance(b, dict) or "link" not in b or len(kinds) != 1:
+            raise ScenarioError(str(path), f"collision.bodies[{i}]", "needs `link` and one of `sphere: {center, radius}` or `capsule: {p0, p1, radius}`")
+        bodies.append((str(b["link"]), kinds[0], dict(b[kinds[0]]), str(b.get("name", f"{b['link']}_{i}"))))
     return RobotSpec(
         name=str(raw.get("name", path.stem)),
         file=path,
@@ -107,6 +126,10 @@ def load_robot_spec(path: Path) -> RobotSpec:
         frames={str(k): str(v) for k, v in (raw.get("frames") or {}).items()},
         default_posture=tuple(float(x) for x in posture) if posture is not None else None,
         description=str(raw.get("description", "")),
+        srdf=srdf,
+        srdf_state=str(raw["srdf_state"]) if "srdf_state" in raw else None,
+        collision_from_urdf=bool(coll.get("from_urdf", False)),
+        collision_bodies=tuple(bodies),
     )
 
 
@@ -131,6 +154,9 @@ class RobotModel:
         self.spec = spec
         try:
             full = pin.buildModelFromUrdf(str(spec.urdf))
+            geom = None
+            if spec.collision_from_urdf:
+                geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION, package_dirs=[str(_package_root())])
         except Exception as exc:  # pinocchio raises plain ValueError/RuntimeError
             raise RobotError(f"{spec.urdf.name}: Pinocchio cannot parse the URDF: {exc}") from exc
         names = list(full.names)[1:]
@@ -144,7 +170,10 @@ class RobotModel:
                 jid = full.getJointId(j)
                 q_lock[full.joints[jid].idx_q] = val
                 ids.append(jid)
-            self.model = pin.buildReducedModel(full, ids, q_lock)
+            if geom is not None:
+                self.model, (geom,) = pin.buildReducedModel(full, [geom], ids, q_lock)
+            else:
+                self.model = pin.buildReducedModel(full, ids, q_lock)
         else:
             self.model = full
         m = self.model
@@ -165,6 +194,11 @@ class RobotModel:
         self.lower = np.array(m.lowerPositionLimit, dtype=float)
         self.upper = np.array(m.upperPositionLimit, dtype=float)
         self.effort = np.array(m.effortLimit, dtype=float)
+        self.disabled_pairs: set[frozenset[str]] = set()
+        self._posture = None
+        if spec.srdf is not None:
+            self.disabled_pairs, self._posture = _read_srdf(spec, self.joint_names)
+        self.bodies = _bodies(self, geom)
         if spec.default_posture is not None and len(spec.default_posture) != self.nv:
             raise ScenarioError(str(spec.file), "default_posture", f"has {len(spec.default_posture)} values; {spec.name} has {self.nv} controlled joints {self.joint_names}")
 
@@ -175,6 +209,8 @@ class RobotModel:
     def default_posture(self) -> np.ndarray:
         if self.spec.default_posture is not None:
             return np.array(self.spec.default_posture, dtype=float)
+        if self._posture is not None:
+            return self._posture.copy()
         import pinocchio as pin
 
         return np.array(pin.neutral(self.model), dtype=float)
@@ -189,3 +225,82 @@ class RobotModel:
         return aliases + rest
 
 
+
+
+def _package_root() -> Path:
+    """Folder that `package://example-robot-data/...` URIs resolve against."""
+    try:
+        return erd_share_dir().parent
+    except RobotError:
+        return Path.cwd()
+
+
+def _read_srdf(spec: RobotSpec, joints: list[str]) -> tuple[set[frozenset[str]], np.ndarray | None]:
+    """Disabled collision pairs and the named group state (joint names may carry a robot/ prefix)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(spec.srdf).getroot()
+    pairs = {frozenset((e.get("link1", ""), e.get("link2", ""))) for e in root.iter("disable_collisions")}
+    posture = None
+    want = spec.srdf_state
+    for gs in root.iter("group_state"):
+        if want is not None and gs.get("name") != want:
+            continue
+        values = {j.get("name", "").split("/")[-1]: float(j.get("value", "0")) for j in gs.iter("joint")}
+        if all(j in values for j in joints):
+            posture = np.array([values[j] for j in joints])
+            break
+    if want is not None and posture is None:
+        raise ScenarioError(str(spec.file), "srdf_state", f"no group_state {want!r} covering all controlled joints in {spec.srdf.name}")
+    return pairs, posture
+
+
+class Body:
+    """A collision primitive attached to a link: shape in the parent joint frame."""
+
+    def __init__(self, name: str, link: str, joint: int, placement, shape) -> None:
+        self.name = name
+        self.link = link
+        self.joint = joint  # Pinocchio joint id that carries it
+        self.R = np.array(placement.rotation)
+        self.t = np.array(placement.translation)
+        self.shape = shape
+
+    def __repr__(self) -> str:
+        return f"Body({self.name!r} on {self.link!r}: {self.shape.kind})"
+
+
+def _bodies(rm: RobotModel, geom) -> list[Body]:
+    import pinocchio as pin
+
+    from . import geometry as g
+
+    m = rm.model
+    out: list[Body] = []
+    if geom is not None:
+        import coal
+
+        for go in geom.geometryObjects:
+            gm = go.geometry
+            link = m.frames[go.parentFrame].name
+            if isinstance(gm, coal.Sphere):
+                shape = g.sphere(gm.radius)
+            elif isinstance(gm, (coal.Cylinder, coal.Capsule)):
+                h = gm.halfLength
+                shape = g.capsule(gm.radius, (0, 0, -h), (0, 0, h))
+            elif isinstance(gm, coal.Box):
+                shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
+            else:
+                continue  # meshes: give primitives in the robot description instead
+            out.append(Body(go.name, link, go.parentJoint, go.placement, shape))
+    for link, kind, prm, name in rm.spec.collision_bodies:
+        if not m.existFrame(link):
+            raise ScenarioError(str(rm.spec.file), "collision.bodies", f"{link!r} is not a link of {rm.name}; {did_you_mean(link, [f.name for f in m.frames])}")
+        fr = m.frames[m.getFrameId(link)]
+        if kind == "sphere":
+            shape = g.sphere(float(prm["radius"]), prm.get("center", (0, 0, 0)))
+        else:
+            shape = g.capsule(float(prm["radius"]), prm["p0"], prm["p1"])
+        out.append(Body(name, link, fr.parentJoint, fr.placement, shape))
+    _ = pin
+    return out

@@ -51,6 +51,9 @@ class Series:
     leak_acc: np.ndarray  # (N, r)
     leak_force: np.ndarray  # (N, r)
     step_ns: np.ndarray  # (N,) controller compute per step [ns]
+    points: np.ndarray  # (N, r, 2, 3) nearest points [robot, other] of distance constraints (nan otherwise)
+    saturated: np.ndarray  # (N,) bool: the applied torque was clipped at an effort limit
+    distance: np.ndarray  # (N, r) true minimum distance of distance constraints (nan otherwise)
 
     def truncate(self, k: int) -> Series:
         return Series(**{name: getattr(self, name)[:k] for name in self.__dataclass_fields__})
@@ -73,7 +76,8 @@ def _alloc(N: int, n: int, r: int) -> Series:
         t=z(N), q=z((N, n)), v=z((N, n)), tau=z((N, n)), tau_levels=z((N, r, n)), tau_raw=z((N, r, n)),
         tau_mu=z((N, n)), gravity=z((N, n)), error=z((N, r)), potential=z((N, r)), kinetic=np.full((N, r), np.nan),
         gate=z((N, r)), act_min=z((N, r)), z=z((N, r)), leak_acc=z((N, r)), leak_force=z((N, r)),
-        step_ns=np.zeros(N, dtype=np.int64),
+        step_ns=np.zeros(N, dtype=np.int64), points=np.full((N, r, 2, 3), np.nan),
+        saturated=np.zeros(N, dtype=bool), distance=np.full((N, r), np.nan),
     )
 
 
@@ -117,6 +121,7 @@ def simulate(sc: Scenario) -> RunResult:
     regular = ctl.regular
     gcomp = sc.controller.gravity_compensation
     vmax = sc.sim.max_joint_velocity
+    effort = sc.robot.effort if sc.sim.torque_limits else None
     result = RunResult(sc, ser)
     perf = time.perf_counter_ns
     wall0 = time.perf_counter()
@@ -171,9 +176,17 @@ def simulate(sc: Scenario) -> RunResult:
                 ser.error[k, i] = float(np.sqrt(ev.error @ ev.error))
                 ser.potential[k, i] = ev.potential
                 ser.z[k, i] = ev.z
+                if ev.points is not None:
+                    ser.points[k, i] = ev.points
+                    ser.distance[k, i] = ev.distance
             if dec is not None:
                 ser.kinetic[k, regular] = compensation.kinetic_energies(dec, v)
-            plant.step(tau)
+            if effort is not None:
+                applied = np.clip(tau, -effort, effort)
+                ser.saturated[k] = bool(np.any(applied != tau))
+                plant.step(applied)
+            else:
+                plant.step(tau)
         else:
             k = N
     result.wall_s = time.perf_counter() - wall0

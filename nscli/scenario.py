@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -22,14 +22,17 @@ from .activation import Activation
 from .errors import NscliError, ScenarioError, did_you_mean
 from .projectors import METHODS, Continuous, DampedLeastSquares, Discontinuous, Projector
 from .robot import RobotModel, available_robots, load_robot_spec, spec_from_urdf
-from .tasks import KINDS, CartesianTask, JointLimit, JointTask, Manipulability, Task
+from .tasks import KINDS, CartesianTask, Collision, JointLimit, JointTask, Manipulability, SelfCollision, Task
 from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
 from .trajectory import Reference
+from .world import Obstacle
+from . import geometry
 
 SCHEMA = 1
 _MISSING = object()
 
-TOP_KEYS = {"schema", "name", "description", "robot", "sim", "tasks", "projector", "controller", "metrics"}
+TOP_KEYS = {"schema", "name", "description", "robot", "sim", "world", "tasks", "projector", "controller", "metrics"}
+OBSTACLE_KINDS = ("box", "sphere", "capsule", "cylinder", "mesh")
 KIND_AXES = {
     "cartesian_position": POSITION_AXES,
     "cartesian_orientation": ORIENTATION_AXES,
@@ -43,6 +46,8 @@ TASK_KEYS = {
     "joint": {"joints", "target", "trajectory"},
     "joint_limit": {"joint", "activation"},
     "manipulability": {"of", "activation"},
+    "collision": {"links", "obstacles", "activation", "smoothing"},
+    "self_collision": {"links", "other", "activation", "smoothing"},
 }
 
 
@@ -52,6 +57,7 @@ class SimSpec:
     duration: float  # [s]
     gravity: tuple[float, float, float]  # [m/s^2]
     max_joint_velocity: float  # [rad/s]; faster means the run diverged
+    torque_limits: bool = True  # saturate the applied torque at the URDF effort limits
 
     @property
     def steps(self) -> int:
@@ -102,6 +108,7 @@ class Scenario:
     controller: ControllerSpec
     metrics: MetricsSpec
     resolved: dict[str, Any]
+    world: list[Obstacle] = field(default_factory=list)
 
     @property
     def method(self) -> str:
@@ -263,7 +270,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
     q0 = rd.vector(rnode, "q0", "robot", robot.nv, default=robot.default_posture().tolist(),
                    what=f" (one per controlled joint of {robot.name}: {robot.joint_names})")
 
-    snode = rd.mapping(rd.get(top, "sim", "", {}), "sim", {"dt", "duration", "gravity", "max_joint_velocity"})
+    snode = rd.mapping(rd.get(top, "sim", "", {}), "sim", {"dt", "duration", "gravity", "max_joint_velocity", "torque_limits"})
     dt = rd.number(snode, "dt", "sim", 0.001, positive=True)
     duration = rd.number(snode, "duration", "sim", 2.0, positive=True)
     if duration < dt:
@@ -272,6 +279,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
         dt, duration,
         tuple(rd.vector(snode, "gravity", "sim", 3, [0.0, 0.0, -9.81]).tolist()),  # type: ignore[arg-type]
         rd.number(snode, "max_joint_velocity", "sim", 100.0, positive=True),
+        rd.boolean(snode, "torque_limits", "sim", True),
     )
 
     pnode = rd.mapping(rd.get(top, "projector", "", {}), "projector",
@@ -303,10 +311,11 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
         rd.number(mnode, "torque_rate_limit", "metrics", 1000.0, positive=True),
     )
 
-    tasks = _tasks(rd, top, robot, shape)
+    world = _world(rd, top, base)
+    tasks = _tasks(rd, top, robot, shape, world)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
-    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw)
+    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world)
 
 
 def _robot(rd: _Reader, top: dict, base: Path | None) -> RobotModel:
@@ -331,7 +340,87 @@ def _robot(rd: _Reader, top: dict, base: Path | None) -> RobotModel:
     raise AssertionError  # unreachable
 
 
-def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str) -> list[Task]:
+def _world(rd: _Reader, top: dict, base: Path | None) -> list[Obstacle]:
+    import pinocchio as pin
+
+    items = rd.get(top, "world", "", [])
+    if not isinstance(items, list):
+        rd.fail("world", "must be a list of obstacles")
+    out: list[Obstacle] = []
+    for i, node in enumerate(items):
+        path = f"world[{i}]"
+        if not isinstance(node, dict):
+            rd.fail(path, "must be a mapping with name, kind and pose")
+        kind = rd.choice(node, "kind", path, list(OBSTACLE_KINDS))
+        extra = {"box": {"size"}, "sphere": {"radius"}, "capsule": {"radius", "length"},
+                 "cylinder": {"radius", "length"}, "mesh": {"file"}}[kind]
+        rd.mapping(node, path, {"name", "kind", "position", "trajectory", "rpy"} | extra)
+        name = rd.string(node, "name", path)
+        if name in [o.name for o in out]:
+            rd.fail(f"{path}.name", f"{name!r} is used twice; obstacle names must be unique")
+        if kind == "box":
+            shp = geometry.box(rd.vector(node, "size", path, 3, nonneg=True))
+        elif kind == "sphere":
+            shp = geometry.sphere(rd.number(node, "radius", path, positive=True))
+        elif kind == "capsule":
+            r_, L = rd.number(node, "radius", path, positive=True), rd.number(node, "length", path, nonneg=True)
+            shp = geometry.capsule(r_, (0, 0, -L / 2), (0, 0, L / 2))
+        elif kind == "cylinder":
+            r_, L = rd.number(node, "radius", path, positive=True), rd.number(node, "length", path, positive=True)
+            shp = geometry.Shape("cylinder", half=(r_, r_, L / 2))
+        else:
+            f = (base or Path.cwd()) / rd.string(node, "file", path)
+            if not f.is_file():
+                rd.fail(f"{path}.file", f"mesh file not found: {node['file']}")
+            shp = geometry.Shape("mesh", mesh=str(f))
+        if ("position" in node) == ("trajectory" in node):
+            rd.fail(path, "give exactly one of `position` (fixed) or `trajectory` (moving, positions over time)")
+        ref = _reference(rd, node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
+            Reference.constant(rd.vector(node, "position", path, 3))
+        rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
+        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref))
+    return out
+
+
+def _bodies_on(rd: _Reader, node: dict, key: str, path: str, robot: RobotModel):
+    links = rd.get(node, key, path)
+    with_bodies = sorted({b.link for b in robot.bodies})
+    if not isinstance(links, list) or not links:
+        rd.fail(f"{path}.{key}", f"must be a non-empty list of links; links with collision bodies: {with_bodies or ['<none>']}")
+    out = []
+    for j, ln in enumerate(links):
+        bs = [b for b in robot.bodies if b.link == ln]
+        if not bs:
+            rd.fail(f"{path}.{key}[{j}]", f"{ln!r} has no collision body in {robot.name}; {did_you_mean(str(ln), with_bodies or ['<none>'])}")
+        out += bs
+    return out
+
+
+def _collision(rd: _Reader, node: dict, path: str, kind: str, name: str, robot: RobotModel, shape: str,
+               world: list[Obstacle]) -> Task:
+    K = rd.number(node, "stiffness", path, nonneg=True)
+    D = rd.number(node, "damping", path, nonneg=True)
+    activation = _activation(rd, node, path, shape, kind)
+    kappa = rd.number(node, "smoothing", path, 0.001, nonneg=True)
+    bodies = _bodies_on(rd, node, "links", path, robot)
+    if kind == "collision":
+        names = [o.name for o in world]
+        wanted = rd.get(node, "obstacles", path, list(names))
+        if not isinstance(wanted, list) or not wanted:
+            rd.fail(f"{path}.obstacles", f"must be a non-empty list of world obstacle names; world has {names or ['<none>']}")
+        for j, w in enumerate(wanted):
+            if w not in names:
+                rd.fail(f"{path}.obstacles[{j}]", f"{w!r} is not in `world`; {did_you_mean(str(w), names or ['<none>'])}")
+        return Collision(name, bodies, [o for o in world if o.name in wanted], activation, K, D, kappa)
+    other = _bodies_on(rd, node, "other", path, robot)
+    pairs = [(a, b) for a in bodies for b in other
+             if a is not b and a.link != b.link and frozenset((a.link, b.link)) not in robot.disabled_pairs]
+    if not pairs:
+        rd.fail(f"{path}.other", "no body pair left to check (same links, or all pairs disabled in the SRDF)")
+    return SelfCollision(name, pairs, activation, K, D, kappa)
+
+
+def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str, world: list[Obstacle]) -> list[Task]:
     items = rd.get(top, "tasks", "")
     if not isinstance(items, list) or not items:
         rd.fail("tasks", "must be a non-empty list (the first entry is the highest priority level)")
@@ -351,6 +440,8 @@ def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str) -> list[Task]:
         if kind == "manipulability":  # refers to another task: built once all others exist
             tasks.append(None)
             deferred.append((i, node, path, name))
+        elif kind in ("collision", "self_collision"):
+            tasks.append(_collision(rd, node, path, kind, name, robot, shape, world))
         else:
             tasks.append(_task(rd, node, path, kind, name, robot, shape))
     cart = {t.name: t for t in tasks if isinstance(t, CartesianTask)}
@@ -428,7 +519,7 @@ def _activation(rd: _Reader, node: dict, path: str, shape: str, kind: str) -> Ac
     if len(one) != 1 or len(rate) != 1:
         rd.fail(p, "give {start, full}, or one of start/full with n_max (N'_max), or one of start/full with "
                    "torque_rate_max, z_rate_max and tau_sec_max (2012 eq. (20))")
-    default_dir = "decreasing" if kind in ("manipulability",) else _MISSING
+    default_dir = "decreasing" if kind in ("manipulability", "collision", "self_collision") else _MISSING
     direction = rd.choice(a, "direction", p, ["increasing", "decreasing"], default_dir)
     if "n_max" in rate:
         n_max = rd.number(a, "n_max", p, positive=True)

@@ -115,6 +115,7 @@ def test_divergence_exit_status(tmp_path):
     raw = yaml.safe_load((SCEN / "slider_wall.yaml").read_text())
     raw["tasks"][1]["stiffness"] = 1e8  # explicit integration at 1 ms is unstable
     raw["sim"]["duration"] = 0.5
+    raw["sim"]["torque_limits"] = False  # else the 1000 N effort limit keeps it stable
     f = tmp_path / "div.yaml"
     f.write_text(yaml.safe_dump(raw))
     r = invoke("run", f, "--out", tmp_path / "o")

@@ -28,7 +28,10 @@ def test_one_step_acceleration_matches_aba(name):
     data = model.createData()
     rng = np.random.default_rng(7)
     for trial in range(3):
-        q0 = rng.uniform(-1, 1, rm.nv)
+        # inside the joint limits: PyBullet enforces them as hard end stops, the model does not
+        lo = np.maximum(rm.lower, -1.0) + 0.05
+        hi = np.minimum(rm.upper, 1.0) - 0.05
+        q0 = rng.uniform(lo, hi)
         v0 = rng.uniform(-1, 1, rm.nv)
         tau = rng.uniform(-5, 5, rm.nv)
         with Plant(rm, 1e-3, [0, 0, -9.81], q0) as plant:

@@ -2,6 +2,7 @@
 
 from .base import Compliance, Task, TaskEval, UnilateralConstraint
 from .cartesian import CartesianTask
+from .collision import Collision, SelfCollision
 from .joint import JointTask
 from .joint_limit import JointLimit
 from .manipulability import Manipulability
@@ -14,11 +15,15 @@ KINDS = {
     "joint": "joint positions of a subset of joints [rad or m]",
     "joint_limit": "unilateral: joint end stop, z = joint position",
     "manipulability": "unilateral: singularity avoidance, z = sqrt(det(J J^T)) of another task",
+    "collision": "unilateral: robot links vs world obstacles, z = min signed distance [m]",
+    "self_collision": "unilateral: robot links vs other robot links, z = min signed distance [m]",
 }
 
 __all__ = [
     "KINDS",
     "CartesianTask",
+    "Collision",
+    "SelfCollision",
     "Compliance",
     "JointLimit",
     "JointTask",

@@ -39,6 +39,8 @@ class TaskEval(NamedTuple):
     error: np.ndarray
     potential: float
     z: float = float("nan")
+    points: np.ndarray | None = None  # (2, 3) nearest points [robot, other] of distance constraints
+    distance: float = float("nan")  # true minimum distance of distance constraints [m]
 
 
 class Task(ABC):

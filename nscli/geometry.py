@@ -1,0 +1,297 @@
+"""Collision geometry and signed distances.
+
+Robot bodies are spheres, capsules and boxes attached to links (a sphere is a capsule
+with a zero-length segment; a URDF cylinder becomes a capsule of the same radius and
+length). World obstacles are boxes, spheres, capsules, cylinders and meshes.
+
+Distances are exact closed forms wherever both shapes are sphere/capsule/box and at
+least one is a sphere or capsule (segment-segment and segment-box closest points,
+minus the radii); every other pair (box-box, cylinders, meshes, a capsule axis inside a
+box) goes to python-fcl with signed distance (GJK/EPA: errors up to ~0.5 mm, see
+docs/dependencies). Every query returns the signed distance d, the nearest points
+p_a, p_b (world frame) and the unit normal n pointing from b to a, so that
+dd/dq = n^T (J_pa - J_pb).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+EPS = 1e-12
+
+
+class Hit(NamedTuple):
+    d: float  # signed distance [m] (negative: penetration)
+    pa: np.ndarray  # nearest point on a (world) (3,)
+    pb: np.ndarray  # nearest point on b (world) (3,)
+    n: np.ndarray  # unit normal from b to a (3,)
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A primitive in its own frame. kind: capsule (sphere: p0 == p1), box, cylinder, mesh."""
+
+    kind: str
+    radius: float = 0.0
+    p0: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    p1: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    half: tuple[float, float, float] = (0.0, 0.0, 0.0)  # box half extents; cylinder (r, r, h/2)
+    mesh: str | None = None  # mesh file (obstacles only)
+
+    @cached_property
+    def bound(self) -> float:
+        """Radius of a sphere around the frame origin that holds the shape."""
+        if self.kind == "capsule":
+            return float(max(np.linalg.norm(self.p0), np.linalg.norm(self.p1)) + self.radius)
+        if self.kind == "mesh":
+            return float("inf")
+        return float(np.linalg.norm(self.half))
+
+    @cached_property
+    def a0(self) -> np.ndarray:
+        return np.array(self.p0)
+
+    @cached_property
+    def a1(self) -> np.ndarray:
+        return np.array(self.p1)
+
+    @cached_property
+    def h(self) -> np.ndarray:
+        return np.array(self.half)
+
+
+def sphere(radius: float, center=(0.0, 0.0, 0.0)) -> Shape:
+    c = tuple(float(x) for x in center)
+    return Shape("capsule", float(radius), c, c)  # type: ignore[arg-type]
+
+
+def capsule(radius: float, p0, p1) -> Shape:
+    return Shape("capsule", float(radius), tuple(map(float, p0)), tuple(map(float, p1)))  # type: ignore[arg-type]
+
+
+def box(size) -> Shape:
+    return Shape("box", half=tuple(0.5 * float(s) for s in size))  # type: ignore[arg-type]
+
+
+# --- exact closed forms --------------------------------------------------------------
+
+def closest_segment_segment(p1, q1, p2, q2) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points of segments [p1, q1] and [p2, q2] (Ericson, RTCD 5.1.9)."""
+    d1 = q1 - p1
+    d2 = q2 - p2
+    r = p1 - p2
+    a = float(d1 @ d1)
+    e = float(d2 @ d2)
+    f = float(d2 @ r)
+    if a <= EPS and e <= EPS:
+        return p1.copy(), p2.copy()
+    if a <= EPS:
+        s, t = 0.0, min(max(f / e, 0.0), 1.0)
+    else:
+        c = float(d1 @ r)
+        if e <= EPS:
+            s, t = min(max(-c / a, 0.0), 1.0), 0.0
+        else:
+            b = float(d1 @ d2)
+            den = a * e - b * b
+            s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > EPS else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                t, s = 0.0, min(max(-c / a, 0.0), 1.0)
+            elif t > 1.0:
+                t, s = 1.0, min(max((b - c) / a, 0.0), 1.0)
+    return p1 + d1 * s, p2 + d2 * t
+
+
+@lru_cache(maxsize=64)
+def _box_edges_cached(h: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    return _box_edges_build(np.array(h))
+
+
+def _box_edges(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return _box_edges_cached(tuple(float(x) for x in h))
+
+
+def _box_edges_build(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 12 edges of a box of half extents h, in its frame: (starts, ends), (12, 3)."""
+    starts, ends = [], []
+    for ax in range(3):
+        o = [i for i in range(3) if i != ax]
+        for s0 in (-1.0, 1.0):
+            for s1 in (-1.0, 1.0):
+                a = np.zeros(3)
+                a[o[0]], a[o[1]] = s0 * h[o[0]], s1 * h[o[1]]
+                b = a.copy()
+                a[ax], b[ax] = -h[ax], h[ax]
+                starts.append(a)
+                ends.append(b)
+    return np.array(starts), np.array(ends)
+
+
+def segment_box(p: np.ndarray, q: np.ndarray, h: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """Distance of segment [p, q] to a box (half extents h) in the box frame.
+
+    Returns (distance, point on segment, point on box), or None when the segment touches
+    or enters the box (then the distance is not positive and the caller falls back).
+    Fast exact path: both endpoints in the slab region of one face (outside along a single
+    axis, same side): the distance to the box is the distance to that face's plane, linear
+    along the segment, so the nearer endpoint is closest. Otherwise the closest pair is an
+    endpoint against the box or the segment against one of the 12 edges.
+    """
+    op, oq = np.abs(p) > h, np.abs(q) > h
+    if op.sum() == 1 and np.array_equal(op, oq):
+        ax = int(np.argmax(op))
+        if p[ax] * q[ax] > 0:
+            x = p if abs(p[ax]) <= abs(q[ax]) else q
+            c = x.copy()
+            c[ax] = np.sign(x[ax]) * h[ax]
+            return float(abs(x[ax]) - h[ax]), x, c
+    best = (np.inf, p, p)
+    for x in (p, q):
+        c = np.clip(x, -h, h)
+        dd = float(np.linalg.norm(x - c))
+        if dd < best[0]:
+            best = (dd, x, c)
+    starts, ends = _box_edges(h)
+    for a, b in zip(starts, ends):
+        s, _ = closest_segment_segment(p, q, a, b)
+        c = np.clip(s, -h, h)  # the closest box point to that segment point
+        dd = float(np.linalg.norm(s - c))
+        if dd < best[0]:
+            best = (dd, s, c)
+    if best[0] <= 1e-12:
+        return None
+    return best
+
+
+def capsule_capsule(a0, a1, ra, b0, b1, rb) -> Hit:
+    pa, pb = closest_segment_segment(a0, a1, b0, b1)
+    v = pa - pb
+    dist = float(np.linalg.norm(v))
+    n = v / dist if dist > EPS else np.array([0.0, 0.0, 1.0])
+    return Hit(dist - ra - rb, pa - ra * n, pb + rb * n, n)
+
+
+def capsule_box(a0, a1, ra, R: np.ndarray, t: np.ndarray, h: np.ndarray) -> Hit | None:
+    """Capsule (world segment a0-a1, radius ra) against a box with pose (R, t)."""
+    p = R.T @ (a0 - t)
+    q = R.T @ (a1 - t)
+    res = segment_box(p, q, h)
+    if res is None:
+        return None
+    dist, s, c = res
+    sw = R @ s + t
+    cw = R @ c + t
+    n = (sw - cw) / dist
+    return Hit(dist - ra, sw - ra * n, cw, n)
+
+
+# --- python-fcl fallback ------------------------------------------------------------
+
+class FclObject:
+    """A python-fcl collision object of a Shape, posed per query."""
+
+    def __init__(self, shape: Shape) -> None:
+        import fcl
+
+        self.fcl = fcl
+        if shape.kind == "box":
+            geom = fcl.Box(*[2 * x for x in shape.half])
+            self.offset = np.zeros(3)
+            self.axis_R = np.eye(3)
+        elif shape.kind == "cylinder":
+            geom = fcl.Cylinder(shape.half[0], 2 * shape.half[2])
+            self.offset = np.zeros(3)
+            self.axis_R = np.eye(3)
+        elif shape.kind == "capsule":
+            p0, p1 = np.array(shape.p0), np.array(shape.p1)
+            L = float(np.linalg.norm(p1 - p0))
+            if L <= EPS:
+                geom = fcl.Sphere(shape.radius)
+                self.axis_R = np.eye(3)
+            else:
+                geom = fcl.Capsule(shape.radius, L)
+                self.axis_R = _rotation_z_to(p1 - p0)
+            self.offset = 0.5 * (p0 + p1)
+        elif shape.kind == "mesh":
+            geom = _convex_from_mesh(shape.mesh)
+            self.offset = np.zeros(3)
+            self.axis_R = np.eye(3)
+        else:  # pragma: no cover - validated before
+            raise ValueError(shape.kind)
+        self.obj = fcl.CollisionObject(geom, fcl.Transform())
+        self.request = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+
+    def pose(self, R: np.ndarray, t: np.ndarray) -> None:
+        self.obj.setRotation(R @ self.axis_R)
+        self.obj.setTranslation(R @ self.offset + t)
+
+    def distance(self, other: FclObject) -> Hit:
+        res = self.fcl.DistanceResult()  # a new result per query (a reused one keeps its minimum)
+        d = float(self.fcl.distance(self.obj, other.obj, self.request, res))
+        pa, pb = np.array(res.nearest_points[0]), np.array(res.nearest_points[1])
+        v = pa - pb
+        nv = float(np.linalg.norm(v))
+        if nv > EPS:
+            n = v / nv if d >= 0 else -v / nv
+        else:
+            n = np.array([0.0, 0.0, 1.0])
+        return Hit(d, pa, pb, n)
+
+
+def _rotation_z_to(v: np.ndarray) -> np.ndarray:
+    """A rotation taking the z axis onto direction v."""
+    z = v / np.linalg.norm(v)
+    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(a, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return np.column_stack([x, y, z])
+
+
+def _convex_from_mesh(path: str | None):
+    import fcl
+
+    if path is None:
+        raise ValueError("mesh obstacle without a file")
+    verts, faces = load_mesh_hull(path)
+    flat = np.hstack([np.full((len(faces), 1), 3), faces]).astype(np.int64).ravel()
+    return fcl.Convex(verts, len(faces), flat)
+
+
+def load_mesh_hull(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and triangles of the convex hull of a mesh file (through coal/assimp)."""
+    import coal
+
+    loader = coal.MeshLoader()
+    bvh = loader.load(str(path), np.ones(3))
+    bvh.buildConvexHull(True, "Qt")
+    hull = bvh.convex
+    verts = np.array([hull.points(i) for i in range(hull.num_points)])
+    tris = np.array([[hull.polygons(i)[j] for j in range(3)] for i in range(hull.num_polygons)])
+    return verts, tris
+
+
+# --- the posed pair query ---------------------------------------------------------------
+
+def pair_distance(sa: Shape, Ra, ta, fa: FclObject | None, sb: Shape, Rb, tb, fb: FclObject | None) -> Hit:
+    """Signed distance between shape a at pose (Ra, ta) and shape b at (Rb, tb)."""
+    if sa.kind == "capsule" and sb.kind == "capsule":
+        return capsule_capsule(Ra @ sa.a0 + ta, Ra @ sa.a1 + ta, sa.radius, Rb @ sb.a0 + tb, Rb @ sb.a1 + tb, sb.radius)
+    if sa.kind == "capsule" and sb.kind == "box":
+        hit = capsule_box(Ra @ sa.a0 + ta, Ra @ sa.a1 + ta, sa.radius, Rb, tb, sb.h)
+        if hit is not None:
+            return hit
+    elif sa.kind == "box" and sb.kind == "capsule":
+        hit = capsule_box(Rb @ sb.a0 + tb, Rb @ sb.a1 + tb, sb.radius, Ra, ta, sa.h)
+        if hit is not None:
+            return Hit(hit.d, hit.pb, hit.pa, -hit.n)
+    fa = fa or FclObject(sa)
+    fb = fb or FclObject(sb)
+    fa.pose(Ra, ta)
+    fb.pose(Rb, tb)
+    return fa.distance(fb)
