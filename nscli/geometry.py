@@ -295,3 +295,32 @@ def pair_distance(sa: Shape, Ra, ta, fa: FclObject | None, sb: Shape, Rb, tb, fb
     fa.pose(Ra, ta)
     fb.pose(Rb, tb)
     return fa.distance(fb)
+
+
+def capsules_box_batch(A0: np.ndarray, A1: np.ndarray, radii: np.ndarray, R: np.ndarray, t: np.ndarray,
+                       h: np.ndarray):
+    """Vectorized fast path of :func:`segment_box` for k capsules against one box.
+
+    A0, A1: (k, 3) world segment ends. Returns (d, pa, pb, n, ok): ok[i] is False where
+    the segment is not inside one face's slab region (call :func:`pair_distance` there).
+    """
+    P = (A0 - t) @ R  # (k, 3) in the box frame
+    Q = (A1 - t) @ R
+    op, oq = np.abs(P) > h, np.abs(Q) > h
+    one = (op.sum(axis=1) == 1) & np.all(op == oq, axis=1)
+    ax = np.argmax(op, axis=1)
+    rows = np.arange(len(P))
+    pa_ax, qa_ax = P[rows, ax], Q[rows, ax]
+    ok = one & (pa_ax * qa_ax > 0)
+    use_p = np.abs(pa_ax) <= np.abs(qa_ax)
+    X = np.where(use_p[:, None], P, Q)
+    xa = X[rows, ax]
+    dist = np.abs(xa) - h[ax]
+    C = X.copy()
+    C[rows, ax] = np.sign(xa) * h[ax]
+    nl = np.zeros_like(X)
+    nl[rows, ax] = np.sign(xa)
+    n = nl @ R.T
+    Xw = X @ R.T + t
+    Cw = C @ R.T + t
+    return dist - radii, Xw - radii[:, None] * n, Cw, n, ok

@@ -1,7 +1,8 @@
 """The ``nscli`` command line: a thin click group, one module per command.
 
 Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
-3 a run diverged.
+3 a run diverged;
+4 `check`: a metric regressed or an expectation is broken; 5 `check`: a run could not run.
 """
 
 from __future__ import annotations
@@ -12,10 +13,14 @@ import click
 
 from .. import __version__
 from ..errors import NscliError
+from .check import check_cmd
 from .compare import compare_cmd
 from .listing import list_cmd
+from .plot import plot_cmd
 from .run import run_cmd
+from .sweep import sweep_cmd
 from .validate import validate_cmd
+from .view import view_cmd
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}
 
@@ -42,8 +47,10 @@ def main() -> None:
     """
 
 
-for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd):
+for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd, plot_cmd, view_cmd):
     main.add_command(cmd)
+main.add_command(sweep_cmd)
+main.add_command(check_cmd)
 
 
 def entry() -> None:  # pragma: no cover - console script

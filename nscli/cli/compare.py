@@ -7,11 +7,13 @@ from pathlib import Path
 import click
 import pandas as pd
 
+from ..recording import COMPARE_RERUN_FILE, RunData
 from ..results import atomic_write, run_dir, write_run
-from ..runner import simulate
 from ..scenario import load_scenario
 from . import report
+from .export import check_single, export_run, file_option, target
 from .options import duration_option, out_option, parse_methods
+from .progress import RunProgress
 from .run import EXIT_DIVERGED, overrides
 
 KEYS = ["torque_jump_max", "torque_rate_max", "torque_rate_violations", "projected_torque_rate_max",
@@ -26,36 +28,69 @@ LEVEL_KEYS = ["priority_leak_max", "priority_leak_max_full", "priority_leak_forc
               help="Comma-separated methods; the first is the reference of the ratios. [default: all]")
 @out_option
 @duration_option
-def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float | None) -> None:
+@file_option("rerun", ".rrd", f"Also write one rerun recording with every method (one entity tree each) to FILE "
+                             f"(default: OUT/<scenario>/{COMPARE_RERUN_FILE}).")
+@file_option("mcap", ".mcap", "Also write an MCAP log into each run folder (log.mcap; no FILE: one log per run).")
+@click.option("--figure/--no-figure", default=True, show_default=True,
+              help="Write the comparison figure (comparison.png, .svg) next to comparison.csv.")
+def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float | None, rerun: str | None,
+                mcap: str | None, figure: bool) -> None:
     """Run SCENARIO under each method and print the metrics side by side.
 
     Writes each run like `nscli run`, and OUT/<scenario>/comparison.csv with one row
-    per method and one column per metric.
+    per method and one column per metric, and the figure comparison.png/.svg (torques
+    per method, bars of the headline metrics). --rerun puts all methods into one
+    recording, to be scrubbed together (`nscli view OUT/<scenario>`); --mcap writes
+    log.mcap into each run folder.
 
     \b
     Example:
       nscli compare scenarios/planar3_singularity.yaml --methods continuous,discontinuous,dls
+      nscli compare scenarios/slider_wall.yaml --rerun --duration 2
     """
+    check_single(mcap, "mcap", len(methods))
     loaded = [load_scenario(scenario, overrides(m, duration)) for m in methods]
     flat: dict[str, dict] = {}
+    runs: list[RunData] = []
     diverged = False
-    for sc in loaded:
-        res = simulate(sc)
-        _, _, doc = write_run(res, run_dir(out, sc.name, sc.method))
-        f = report.flatten(doc["metrics"])
-        f.update({f"timing.{k}": v for k, v in doc["timing"].items()})
-        flat[sc.method] = f
-        diverged |= res.diverged
-    name = loaded[0].name
+    con = report.console()
+    with RunProgress(con, len(loaded)) as prog:
+        for sc in loaded:
+            res = prog.simulate(sc)
+            folder = run_dir(out, sc.name, sc.method)
+            _, _, doc = write_run(res, folder)
+            for line in export_run(res, doc, folder, None, mcap, prog):
+                con.print(line)
+            f = report.flatten(doc["metrics"])
+            f.update({f"timing.{k}": v for k, v in doc["timing"].items()})
+            flat[sc.method] = f
+            runs.append(RunData.from_result(res, doc))
+            diverged |= res.diverged
+            prog.advance()
+        name = loaded[0].name
+        written: list[str] = []
+        rpath = target(rerun, out / name, COMPARE_RERUN_FILE)
+        if rpath is not None:
+            from ..recording.rerun_log import write_rrd
+
+            with prog.phase(f"writing {rpath.name}"):
+                write_rrd(runs, rpath)
+            written.append(str(rpath))
+        if figure:
+            from ..plots import plot_comparison
+
+            with prog.phase("drawing comparison figure"):
+                written += [str(p) for p in plot_comparison(runs, out / name)]
     keys = [k for k in KEYS if any(k in flat[m] for m in methods)]
     for task in loaded[0].tasks:
         keys += [f"levels.{task.name}.{k}" for k in LEVEL_KEYS if any(f"levels.{task.name}.{k}" in flat[m] for m in methods)]
     keys += ["timing.step_time_us_median", "timing.realtime_factor"]
-    con = report.console()
     con.print(report.compare_table(name, methods, flat, keys))
     frame = pd.DataFrame([{"method": m, **flat[m]} for m in methods])
     path = out / name / "comparison.csv"
     atomic_write(path, frame.to_csv(index=False).encode())
     con.print(f"wrote {path}")
+    for w in written:
+        con.print(f"wrote {w}")
     if diverged:
         raise SystemExit(EXIT_DIVERGED)

@@ -42,6 +42,13 @@ def list_cmd(what: str, folder: Path) -> None:
             click.echo(f"  file:    {path.name} -> {rm.spec.urdf.name}")
             click.echo(f"  joints:  {', '.join(rm.joint_names)}")
             click.echo(f"  frames:  {', '.join(rm.user_frames()[:12])}")
+            if rm.bodies:
+                links = {}
+                for b in rm.bodies:
+                    links.setdefault(b.link, []).append(b.shape.kind.replace("capsule", "capsule/sphere"))
+                shown = ", ".join(f"{ln} ({len(v)})" for ln, v in links.items())
+                click.echo(f"  collision bodies: {len(rm.bodies)} on {shown}")
+                click.echo(f"  self-collision pairs disabled by the SRDF: {len(rm.disabled_pairs)}")
     else:
         files = sorted(folder.glob("*.yaml"))
         if not files:

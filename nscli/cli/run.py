@@ -7,10 +7,11 @@ from pathlib import Path
 import click
 
 from ..results import run_dir, write_run
-from ..runner import simulate
 from ..scenario import load_scenario
 from . import report
+from .export import check_single, export_run, mcap_option, rerun_option
 from .options import duration_option, method_option, out_option, scenario_args
+from .progress import RunProgress
 
 EXIT_DIVERGED = 3
 
@@ -29,25 +30,41 @@ def overrides(method: str | None, duration: float | None) -> dict:
 @method_option
 @out_option
 @duration_option
-def run_cmd(scenarios: tuple[Path, ...], method: str | None, out: Path, duration: float | None) -> None:
+@rerun_option
+@mcap_option
+def run_cmd(scenarios: tuple[Path, ...], method: str | None, out: Path, duration: float | None,
+            rerun: str | None, mcap: str | None) -> None:
     """Simulate SCENARIO files and write metrics.json + timeseries.parquet.
 
     Every file is validated before the first simulation starts. Results go to
-    OUT/<scenario>/<method>/. Exit status 3 if a run diverged.
+    OUT/<scenario>/<method>/. With --rerun, also a rerun recording (recording.rrd:
+    the robot in 3D and the time series; open it with `nscli view`); with --mcap,
+    an MCAP log (log.mcap, for Foxglove). Both are written after the simulation, from
+    its time series. Exit status 3 if a run diverged.
 
     \b
     Example:
       nscli run scenarios/planar4_sim1.yaml
       nscli run scenarios/planar3_singularity.yaml --method discontinuous --duration 3
+      nscli run scenarios/planar3_singularity.yaml --rerun --mcap
     """
+    check_single(rerun, "rerun", len(scenarios))
+    check_single(mcap, "mcap", len(scenarios))
     loaded = [load_scenario(p, overrides(method, duration)) for p in scenarios]
     con = report.console()
     diverged = False
-    for sc in loaded:
-        res = simulate(sc)
-        mpath, tpath, doc = write_run(res, run_dir(out, sc.name, sc.method))
-        con.print(report.run_table(doc))
-        con.print(f"wrote {mpath} and {tpath.name}\n")
-        diverged |= res.diverged
+    with RunProgress(con, len(loaded)) as prog:
+        for sc in loaded:
+            res = prog.simulate(sc)
+            folder = run_dir(out, sc.name, sc.method)
+            mpath, tpath, doc = write_run(res, folder)
+            extra = export_run(res, doc, folder, rerun, mcap, prog)
+            con.print(report.run_table(doc))
+            con.print(f"wrote {mpath} and {tpath.name}")
+            for line in extra:
+                con.print(line)
+            con.print()
+            diverged |= res.diverged
+            prog.advance()
     if diverged:
         raise SystemExit(EXIT_DIVERGED)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from ..check import is_suite_file, load_suite
 from ..errors import NscliError
 from ..scenario import load_scenario
 from .options import scenario_args
@@ -24,6 +25,9 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
     """
     bad = 0
     for p in scenarios:
+        if is_suite_file(p):  # a suite of `nscli check`: its file and every scenario it names
+            bad += _validate_suite(p)
+            continue
         try:
             sc = load_scenario(p)
         except NscliError as exc:
@@ -34,3 +38,17 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
         click.echo(f"ok       {p}: {sc.robot.name}, {sc.sim.steps} steps, {sc.method}; levels: {levels}")
     if bad:
         raise click.ClickException(f"{bad} of {len(scenarios)} file(s) invalid")
+
+
+def _validate_suite(p: Path) -> int:
+    try:
+        suite = load_suite(p)
+    except NscliError as exc:
+        click.echo(f"invalid  {exc}", err=True)
+        return 1
+    errors = list(dict.fromkeys(s.load_error for s in suite.runs if s.load_error))
+    for e in errors:
+        click.echo(f"invalid  {p}: {e}", err=True)
+    if not errors:
+        click.echo(f"ok       {p}: suite of {len(suite.runs)} runs, baselines in {suite.baselines}")
+    return int(bool(errors))

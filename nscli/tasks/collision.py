@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..geometry import FclObject, pair_distance
+from ..geometry import FclObject, Hit, capsules_box_batch, pair_distance
 from ..robot import Body
 from ..state import State
 from ..world import Obstacle
@@ -46,7 +46,7 @@ def body_pose(state: State, b: Body) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _DistanceConstraint(UnilateralConstraint):
-    """Shared algebra: a smooth minimum over body pairs, with bounding-sphere culling.
+    r"""Shared algebra: a smooth minimum over body pairs, with bounding-sphere culling.
 
     With several pairs at (nearly) the same distance, e.g. two fingertips above a
     table, the hard minimum flips between them from step to step and its gradient jumps.
@@ -84,7 +84,12 @@ class _DistanceConstraint(UnilateralConstraint):
         return [h for h in hits if h[0].d <= dmin + cut], dmin
 
     def _eval(self, state: State, pairs) -> TaskEval:
-        hits, dmin = self._hits(state, pairs)
+        hits, _ = self._hits(state, pairs)
+        return self._eval_hits(state, hits)
+
+    def _eval_hits(self, state: State, hits) -> TaskEval:
+        dmin = min(h[0].d for h in hits)
+        hits = [h for h in hits if h[0].d <= dmin + 20.0 * self.kappa]
         if self.kappa > 0.0 and len(hits) > 1:
             w = np.exp(-(np.array([h[0].d for h in hits]) - dmin) / self.kappa)
             S = float(w.sum())
@@ -124,9 +129,36 @@ class Collision(_DistanceConstraint):
 
     def evaluate(self, state: State) -> TaskEval:
         poses = [ob.pose(state.t) for ob in self.obstacles]
-        pairs = [(a, self._fa[id(a)], (R, p), ob.shape, ob.fcl, None, v)
-                 for a in self.bodies for ob, (R, p, v) in zip(self.obstacles, poses)]
-        return self._eval(state, pairs)
+        return self._eval_hits(state, self._all_hits(state, poses))
+
+    def _all_hits(self, state: State, poses):
+        """Every (body, obstacle) hit; capsules against a box go through the batch fast path."""
+        caps = [a for a in self.bodies if a.shape.kind == "capsule"]
+        other = [a for a in self.bodies if a.shape.kind != "capsule"]
+        if caps:
+            ends = []
+            for a in caps:
+                R, t = body_pose(state, a)
+                ends.append((R @ a.shape.a0 + t, R @ a.shape.a1 + t))
+            A0 = np.array([e[0] for e in ends])
+            A1 = np.array([e[1] for e in ends])
+            radii = np.array([a.shape.radius for a in caps])
+        hits = []
+        for ob, (R, p, v) in zip(self.obstacles, poses):
+            todo = list(other)
+            if caps and ob.shape.kind == "box":
+                d, pa, pb, n, ok = capsules_box_batch(A0, A1, radii, R, p, ob.shape.h)
+                for i, a in enumerate(caps):
+                    if ok[i]:
+                        hits.append((Hit(float(d[i]), pa[i], pb[i], n[i]), a, None, v))
+                    else:
+                        todo.append(a)
+            else:
+                todo += caps
+            for a in todo:
+                Ra, ta = body_pose(state, a)
+                hits.append((pair_distance(a.shape, Ra, ta, self._fa[id(a)], ob.shape, R, p, ob.fcl), a, None, v))
+        return hits
 
 
 class SelfCollision(_DistanceConstraint):

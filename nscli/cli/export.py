@@ -1,0 +1,73 @@
+"""``--rerun [FILE]`` and ``--mcap [FILE]``: exporting a finished run (after the loop)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+from ..recording import MCAP_FILE, RERUN_FILE, RunData
+
+
+def file_option(name: str, ext: str, help: str):
+    """``--NAME [FILE]``: None if absent, "" if given without FILE, else FILE (must end in ``ext``)."""
+
+    def check(ctx, param, value):
+        if value is None or value == "":
+            return value
+        low = value.lower()
+        if low.endswith((".yaml", ".yml")):
+            raise click.BadParameter(
+                f"{value!r} looks like a scenario file: --{name} takes an optional FILE ending in {ext}. "
+                f"Put --{name} after the scenarios, or give the file as --{name}=FILE{ext}.")
+        if not low.endswith(ext):
+            raise click.BadParameter(f"{value!r}: the file name must end in {ext}")
+        return value
+
+    return click.option(f"--{name}", name, is_flag=False, flag_value="", default=None, metavar="[FILE]",
+                        callback=check, help=help)
+
+
+rerun_option = file_option("rerun", ".rrd", f"Also write a rerun recording (robot in 3D, time series) to FILE "
+                                            f"(default: {RERUN_FILE} beside metrics.json).")
+mcap_option = file_option("mcap", ".mcap", f"Also write an MCAP log (JSON channels, Foxglove schemas) to FILE "
+                                           f"(default: {MCAP_FILE} beside metrics.json).")
+
+
+def target(value: str | None, folder: Path, default: str) -> Path | None:
+    """None: not wanted; "": the default file in ``folder``; else the given path."""
+    if value is None:
+        return None
+    return Path(value) if value else folder / default
+
+
+def check_single(value: str | None, name: str, runs: int) -> None:
+    if value and runs > 1:
+        raise click.UsageError(f"--{name} {value}: one FILE for {runs} runs; give --{name} without FILE "
+                               f"(each run writes its own beside its metrics.json)")
+
+
+def export_run(res, doc: dict, folder: Path, rerun: str | None, mcap: str | None, prog) -> list[str]:
+    """Write the requested exports of one run; returns 'wrote ...' lines with their times."""
+    lines: list[str] = []
+    if rerun is None and mcap is None:
+        return lines
+    data = RunData.from_result(res, doc)
+    path = target(rerun, folder, RERUN_FILE)
+    if path is not None:
+        from ..recording.rerun_log import write_rrd
+
+        with prog.phase(f"writing {path.name}"):
+            t0 = time.perf_counter()
+            write_rrd([data], path)
+            lines.append(f"wrote {path} ({time.perf_counter() - t0:.2f} s)")
+    path = target(mcap, folder, MCAP_FILE)
+    if path is not None:
+        from ..recording.mcap_log import write_mcap
+
+        with prog.phase(f"writing {path.name}"):
+            t0 = time.perf_counter()
+            write_mcap(data, path)
+            lines.append(f"wrote {path} ({time.perf_counter() - t0:.2f} s)")
+    return lines

@@ -1,0 +1,81 @@
+"""``nscli plot``: paper-style figures (PNG and SVG) of run folders."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..errors import NscliError
+from ..projectors import METHODS
+
+
+def expand(paths: tuple[Path, ...]) -> list[Path]:
+    """Run folders: each path itself, or the method folders of a scenario folder (methods in order)."""
+    out: list[Path] = []
+    for p in paths:
+        if not p.is_dir():
+            raise NscliError(f"{p}: not a folder; give run folders OUT/<scenario>/<method> (or OUT/<scenario>)")
+        if (p / "metrics.json").is_file():
+            out.append(p)
+            continue
+        subs = [d for d in p.iterdir() if (d / "metrics.json").is_file()]
+        if not subs:
+            raise NscliError(f"{p}: no metrics.json in it or in its subfolders; run `nscli run` or `nscli compare` first")
+        order = list(METHODS)
+        subs.sort(key=lambda d: (order.index(d.name) if d.name in order else len(order), d.name))
+        out += subs
+    seen: list[Path] = []
+    for p in out:
+        if p.resolve() not in [s.resolve() for s in seen]:
+            seen.append(p)
+    return seen
+
+
+@click.command("plot")
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for the figures [default: RUN_DIR/figures for one run, OUT/<scenario>/figures for "
+                   "several runs of one scenario].")
+@click.option("--only", default=None, help="Comma-separated subset of: activation, torques, leak, errors, energies.")
+def plot_cmd(run_dirs: tuple[Path, ...], out: Path | None, only: str | None) -> None:
+    """Write paper-style figures (PNG and SVG) of RUN_DIR folders written by `nscli run`.
+
+    Runs of the same scenario go into the same figures (continuous vs. discontinuous
+    stacked or overlaid): activation vs. z of each constraint with its shaped curve
+    (2012 Fig. 3), commanded torques (2012 Fig. 7), the lower-level torque in the
+    constraint direction (2012 Fig. 6), task errors (2013 Fig. 3/6) and energies per
+    level (2013 Fig. 7). A scenario folder OUT/<scenario> stands for all its runs.
+
+    \b
+    Example:
+      nscli run scenarios/planar3_singularity.yaml --method continuous
+      nscli run scenarios/planar3_singularity.yaml --method discontinuous
+      nscli plot results/runs/planar3_singularity/continuous results/runs/planar3_singularity/discontinuous
+    """
+    from ..plots import FIGURES, plot_runs
+    from ..recording import RunData
+
+    names = None
+    if only:
+        names = [s.strip() for s in only.split(",") if s.strip()]
+        bad = [s for s in names if s not in FIGURES]
+        if bad or not names:
+            raise click.BadParameter(f"{', '.join(bad) or only!r}: choose from {', '.join(FIGURES)}", param_hint="--only")
+    dirs = expand(run_dirs)
+    groups: dict[str, list[tuple[Path, RunData]]] = {}
+    for d in dirs:
+        run = RunData.from_dir(d)
+        groups.setdefault(run.name, []).append((d, run))
+    for name, items in groups.items():
+        if out is not None:
+            folder = out / name if len(groups) > 1 else out
+        elif len(items) == 1:
+            folder = items[0][0] / "figures"
+        else:
+            parents = {d.resolve().parent for d, _ in items}
+            folder = (parents.pop() if len(parents) == 1 else items[0][0].resolve().parent) / "figures"
+        files = plot_runs([r for _, r in items], folder, names)
+        click.echo(f"{name}: {len(items)} run(s) -> {folder}")
+        for f in files:
+            click.echo(f"  wrote {f}")

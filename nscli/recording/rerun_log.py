@@ -1,0 +1,372 @@
+"""rerun recordings (``.rrd``) of one run or of several methods of one scenario.
+
+Written after the loop from :class:`~nscli.recording.data.RunData`, with one
+``send_columns`` call per signal (never a per-step ``log``). Entity tree, one subtree per
+method ``m`` (a single run is a tree of one)::
+
+    /m/<robot>/...              URDF visuals (rerun's URDF importer, frame prefix "m/")
+    /m/joints/<joint>           Transform3D per movable URDF joint over sim_time (from q)
+    /m/world/obstacles/<name>   obstacles (fixed: static; moving: Transform3D over time)
+    /m/world/nearest/<task>     nearest-point segment per distance constraint, coloured
+                                by its activation (green 0 -> red 1)
+    /m/world/target/<task>      the reference point of Cartesian position tasks
+    /m/tau/cmd, /m/tau/gravity, /m/tau/mu     commanded torque etc., one scalar per joint
+    /m/tau_level/<task>         projected torque of the level, one scalar per joint
+    /m/activation/<task>, /m/n_des/<task>, /m/z/<task>   constraints
+    /m/error/<task>, /m/leak/<task>, /m/leak_force/<task>, /m/energy/<task>
+    /m/q, /m/qd, /m/step_time_us
+    /m/summary                  the metrics as a text document
+
+Timeline: ``sim_time`` (a duration, seconds of simulated time). The default blueprint
+puts the 3D view beside grouped time-series panels; a comparison has one 3D view per
+method and overlays the methods in every panel.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .data import RunData, obstacles_of
+
+TIMELINE = "sim_time"
+METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
+MOVABLE = ("revolute", "continuous", "prismatic")
+
+
+def _rgb(h: float, light: float = 0.5, sat: float = 0.75) -> list[int]:
+    r, g, b = colorsys.hls_to_rgb(h % 1.0, light, sat)
+    return [int(255 * r), int(255 * g), int(255 * b), 255]
+
+
+def _palette(count: int, method_index: int | None, method: str) -> list[list[int]]:
+    """Distinct colours: hues around the circle (single run) or shades of the method's hue (comparison)."""
+    if method_index is None:
+        return [_rgb(k / max(count, 1) * 0.9 + 0.58) for k in range(count)]
+    hue = METHOD_HUES.get(method, 0.13 + 0.21 * method_index)
+    if count == 1:
+        return [_rgb(hue)]
+    return [_rgb(hue + 0.05 * (k - (count - 1) / 2), 0.32 + 0.36 * k / (count - 1)) for k in range(count)]
+
+
+def activation_colors(a: np.ndarray) -> np.ndarray:
+    """RGBA rows for activations in [0, 1]: green (0) -> yellow -> red (1)."""
+    a = np.clip(np.nan_to_num(a, nan=0.0), 0.0, 1.0)
+    r = np.clip(2.0 * a, 0.0, 1.0)
+    g = np.clip(2.0 * (1.0 - a), 0.0, 1.0)
+    out = np.zeros((len(a), 4), dtype=np.uint8)
+    out[:, 0] = (230 * r).astype(np.uint8)
+    out[:, 1] = (200 * g).astype(np.uint8)
+    out[:, 2] = 40
+    out[:, 3] = 255
+    return out
+
+
+def _package_path() -> str | None:
+    try:
+        from ..robot import erd_share_dir
+
+        return str(erd_share_dir().parent)
+    except Exception:  # example-robot-data missing: only plain paths resolve
+        return None
+
+
+class _Writer:
+    def __init__(self, rr, rec, run: RunData, index: int | None) -> None:
+        self.rr = rr
+        self.rec = rec
+        self.run = run
+        self.m = run.method
+        self.index = index  # method index in a comparison, None for a single run
+        self.times = [rr.TimeColumn(TIMELINE, duration=run.t)]
+
+    def label(self, name: str) -> str:
+        return f"{self.m}: {name}" if self.index is not None else name
+
+    def scalars(self, path: str, values: np.ndarray, names: list[str]) -> None:
+        rr = self.rr
+        values = np.asarray(values, dtype=float).reshape(len(self.run.t), -1)
+        self.rec.send_columns(path, indexes=self.times, columns=rr.Scalars.columns(scalars=values))
+        colors = _palette(len(names), self.index, self.m)
+        self.rec.log(path, rr.SeriesLines(names=[self.label(n) for n in names], colors=colors), static=True)
+
+    def level_scalar(self, group: str, values: np.ndarray, lv) -> None:
+        rr = self.rr
+        path = f"/{self.m}/{group}/{_part(lv.name)}"
+        self.rec.send_columns(path, indexes=self.times,
+                              columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+        color = _palette(len(self.run.levels), self.index, self.m)[lv.index]
+        self.rec.log(path, rr.SeriesLines(names=[self.label(lv.label)], colors=[color]), static=True)
+
+    # --- 3D --------------------------------------------------------------------------
+
+    def robot(self) -> None:
+        rr, rec, m = self.rr, self.rec, self.m
+        from rerun.urdf import UrdfTree
+
+        robot = self.run.scenario.robot
+        pkg = _package_path()
+        if pkg and pkg not in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+            os.environ["ROS_PACKAGE_PATH"] = os.pathsep.join(p for p in (pkg, os.environ.get("ROS_PACKAGE_PATH")) if p)
+        tree = UrdfTree.from_file_path(str(robot.spec.urdf), entity_path_prefix=m, frame_prefix=f"{m}/",
+                                       static_transform_entity_path=f"/{m}/tf_static")
+        # geometry only: every joint transform is logged below, exactly once (fixed: static, movable: over time)
+        rec.send_chunks(tree.stream(include_joint_transforms=False))
+        # attach the robot's root frame to the method's entity frame, so a view rooted at /m sees it
+        rec.log(f"/{m}/tf_root", rr.Transform3D(translation=[0.0, 0.0, 0.0], quaternion=[0.0, 0.0, 0.0, 1.0],
+                                                parent_frame=f"tf#/{m}", child_frame=f"{m}/{tree.root_link().name}"),
+                static=True)
+        q = self.run.q
+        col = {j: q[:, k] for k, j in enumerate(self.run.joints)}
+        locked = robot.spec.locked_joints
+        joints = tree.joints()
+        for joint in joints:
+            path = f"/{m}/joints/{_part(joint.name)}"
+            if joint.joint_type not in MOVABLE:
+                rec.log(path, joint.compute_transform(0.0, clamp=False), static=True)
+                continue
+            values = _joint_values(joint, col, locked, joints, len(q))
+            rec.send_columns(path, indexes=self.times,
+                             columns=joint.compute_transform_columns(values.tolist(), clamp=False))
+
+    def world(self) -> None:
+        rr, rec, m, run = self.rr, self.rec, self.m, self.run
+        for ob in obstacles_of(run.scenario):
+            _log_obstacle(rr, rec, f"/{m}/world/obstacles/{_part(ob.name)}", ob, run.t, self.times)
+        for i, pts in run.nearest_points().items():
+            lv = run.levels[i]
+            ok = np.isfinite(pts).all(axis=(1, 2))
+            strips = pts[ok]
+            cols = rr.LineStrips3D.columns(strips=list(strips), colors=activation_colors(run.gate[ok, i]),
+                                           radii=np.full(len(strips), 0.004, dtype=np.float32))
+            rec.send_columns(f"/{m}/world/nearest/{_part(lv.name)}", indexes=self.times,
+                             columns=cols.partition(ok.astype(np.int32)))
+        self._targets()
+
+    def _targets(self) -> None:
+        """Reference points of Cartesian position/pose tasks (missing axes: the frame's own position)."""
+        rr, run = self.rr, self.run
+        tasks = [(i, t) for i, t in enumerate(run.scenario.tasks) if getattr(t, "kind", "") in
+                 ("cartesian_position", "cartesian_pose") and len(getattr(t, "lin", ())) > 0]
+        if not tasks:
+            return
+        import pinocchio as pin
+
+        model = run.scenario.robot.model
+        data = model.createData()
+        N = len(run.t)
+        pos = {i: np.zeros((N, 3)) for i, _ in tasks}
+        for k in range(N):
+            pin.framesForwardKinematics(model, data, run.q[k])
+            for i, t in tasks:
+                p = data.oMf[t.frame_id].translation.copy()
+                ref = t.reference(run.t[k])[0]
+                p[t.lin] = ref[: len(t.lin)]
+                pos[i][k] = p
+        for i, t in tasks:
+            color = _palette(len(run.levels), self.index, self.m)[i]
+            path = f"/{self.m}/world/target/{_part(t.name)}"
+            self.rec.send_columns(path, indexes=self.times,
+                                  columns=rr.Points3D.columns(positions=pos[i]).partition(np.ones(N, dtype=np.int32)))
+            self.rec.log(path, rr.Points3D.from_fields(radii=0.015, colors=[color]), static=True)
+
+    # --- time series -----------------------------------------------------------------
+
+    def series(self) -> None:
+        run, m = self.run, self.m
+        self.scalars(f"/{m}/tau/cmd", run.tau, run.joints)
+        self.scalars(f"/{m}/tau/gravity", run.gravity, run.joints)
+        if run.tau_mu is not None:
+            self.scalars(f"/{m}/tau/mu", run.tau_mu, run.joints)
+        for lv in run.levels:
+            self.scalars(f"/{m}/tau_level/{_part(lv.name)}", run.tau_levels[:, lv.index], run.joints)
+            i = lv.index
+            self.level_scalar("error", run.error[:, i], lv)
+            self.level_scalar("leak", run.leak_acc[:, i], lv)
+            self.level_scalar("leak_force", run.leak_force[:, i], lv)
+            self.level_scalar("energy", run.energy[:, i] if not lv.constraint else run.potential[:, i], lv)
+            if lv.constraint:
+                self.level_scalar("activation", run.gate[:, i], lv)
+                self.level_scalar("n_des", 1.0 - run.gate[:, i], lv)
+                self.level_scalar("z", run.z[:, i], lv)
+        self.scalars(f"/{m}/q", run.q, run.joints)
+        self.scalars(f"/{m}/qd", run.v, run.joints)
+        self.scalars(f"/{m}/step_time_us", run.step_us, ["controller step"])
+        if run.doc is not None:
+            self.rec.log(f"/{m}/summary", self.rr.TextDocument(_summary_markdown(run), media_type="text/markdown"),
+                         static=True)
+
+
+def _part(name: str) -> str:
+    """One entity path part (task and joint names may hold any character)."""
+    import rerun as rr
+
+    return rr.escape_entity_path_part(str(name))
+
+
+def _joint_values(joint, col: dict, locked: dict, joints: list, N: int) -> np.ndarray:
+    if joint.name in col:
+        return np.asarray(col[joint.name], dtype=float)
+    mimic = joint.mimic
+    if mimic is not None:
+        driver = next((j for j in joints if j.name == mimic.joint), None)
+        if driver is not None and driver.name != joint.name:
+            return mimic.multiplier * _joint_values(driver, col, locked, joints, N) + mimic.offset
+    return np.full(N, float(locked.get(joint.name, 0.0)))
+
+
+def _quat_z_to(d: np.ndarray) -> list[float]:
+    """Quaternion (x, y, z, w) turning +z onto direction d."""
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        return [0.0, 0.0, 0.0, 1.0]
+    d = d / n
+    c = float(d[2])
+    axis = np.cross([0.0, 0.0, 1.0], d)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        return [0.0, 0.0, 0.0, 1.0] if c > 0 else [1.0, 0.0, 0.0, 0.0]
+    ang = np.arctan2(s, c)
+    ax = axis / s * np.sin(ang / 2)
+    return [float(ax[0]), float(ax[1]), float(ax[2]), float(np.cos(ang / 2))]
+
+
+def _rot_quat(R: np.ndarray) -> list[float]:
+    import pinocchio as pin
+
+    return [float(x) for x in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
+
+
+def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
+    """One obstacle (nscli.world.Obstacle: shape, R, position Reference) as a rerun primitive."""
+    shape = getattr(ob, "shape", None)
+    kind = getattr(shape, "kind", "")
+    grey = [150, 155, 170, 160]
+    if kind == "box":
+        arch = rr.Boxes3D(half_sizes=[shape.half], colors=[grey], fill_mode="solid")
+    elif kind == "capsule":
+        p0, p1 = np.asarray(shape.p0, dtype=float), np.asarray(shape.p1, dtype=float)
+        arch = rr.Capsules3D(lengths=[float(np.linalg.norm(p1 - p0))], radii=[shape.radius], translations=[p0],
+                             quaternions=[_quat_z_to(p1 - p0)], colors=[grey], fill_mode="solid")
+    elif kind == "cylinder":
+        arch = rr.Cylinders3D(lengths=[2.0 * shape.half[2]], radii=[shape.half[0]], colors=[grey], fill_mode="solid")
+    elif kind == "mesh" and getattr(shape, "mesh", None):
+        mesh = str(shape.mesh)
+        media = "model/vnd.collada+xml" if mesh.lower().endswith(".dae") else None
+        arch = rr.Asset3D(path=mesh, media_type=media, albedo_factor=grey)
+    else:
+        return
+    rec.log(path, arch, static=True)
+    R = getattr(ob, "R", np.eye(3))
+    moving = bool(getattr(ob, "moving", False))
+    if not moving:
+        _, p, _ = ob.pose(0.0)
+        rec.log(path, rr.Transform3D(translation=np.asarray(p, dtype=float), quaternion=_rot_quat(R)), static=True)
+        return
+    P = np.array([ob.pose(float(tk))[1] for tk in t], dtype=float)
+    Q = np.tile(_rot_quat(R), (len(t), 1))
+    rec.send_columns(path, indexes=times, columns=rr.Transform3D.columns(translation=P, quaternion=Q))
+
+
+def _summary_markdown(run: RunData) -> str:
+    from ..cli.report import flatten, fmt
+
+    doc = run.doc or {}
+    lines = [f"# {run.name} - {run.method}", "", str(doc.get("resolved_scenario", {}).get("description", "")).strip(),
+             "", "| metric | value |", "|---|---|"]
+    for k, v in flatten(doc.get("metrics", {})).items():
+        lines.append(f"| {k} | {fmt(v)} |")
+    return "\n".join(lines) + "\n"
+
+
+# --- blueprint ---------------------------------------------------------------------------
+
+def blueprint(runs: list[RunData]):
+    """3D view(s) beside grouped time-series panels (the methods overlaid in each)."""
+    import rerun.blueprint as rrb
+
+    first = runs[0]
+    ms = [r.method for r in runs]
+    tu = first.torque_unit
+
+    def ts(name: str, paths: list[str]):
+        return rrb.TimeSeriesView(name=name, origin="/", contents=paths)
+
+    def per_method(sub: str) -> list[str]:
+        return [f"/{m}/{sub}" for m in ms]
+
+    con = first.constraints
+    overview = [ts(f"commanded torque [{tu}]", per_method("tau/cmd"))]
+    if con:
+        overview.append(ts("constraint activation a and N_des = 1 - a [-]",
+                           per_method("activation/**") + per_method("n_des/**")))
+        units = sorted({lv.unit for lv in con})
+        overview.append(ts(f"activation variable z [{' | '.join(units)}]", per_method("z/**")))
+    reg_units = sorted({lv.unit for lv in first.regular})
+    overview.append(ts(f"task error |x - x_d| [{' | '.join(reg_units)}] (constraints: z past start)",
+                       per_method("error/**")))
+    overview.append(ts("priority leak |J_i M^-1 sum_{l>i} tau_l| [units of x_i / s^2]", per_method("leak/**")))
+    overview.append(ts("energies S_i = T_i + V_i [J]", per_method("energy/**")))
+    levels = [ts(f"{lv.label}: projected torque tau_{lv.index + 1} [{tu}]", per_method(f"tau_level/{_part(lv.name)}"))
+              for lv in first.levels]
+    levels.append(ts(f"gravity torque g(q) [{tu}]", per_method("tau/gravity")))
+    if first.tau_mu is not None:
+        levels.append(ts(f"tau_mu (2013 eq. (22)) [{tu}]", per_method("tau/mu")))
+    joints = [ts("joint positions q [rad | m]", per_method("q")), ts("joint velocities q' [rad/s | m/s]", per_method("qd")),
+              ts("leak force |J_i^+T sum_{l>i} tau_l| [N | Nm]", per_method("leak_force/**")),
+              ts("controller step [us]", per_method("step_time_us"))]
+    views3d = [rrb.Spatial3DView(name=f"{m}: robot", origin=f"/{m}",
+                                 contents=["$origin/**", f"- /{m}/summary"]) for m in ms]
+    left = views3d[0] if len(views3d) == 1 else rrb.Vertical(*views3d)
+    docs = [rrb.TextDocumentView(name=f"{m}: metrics", origin=f"/{m}/summary") for m in ms]
+    right = rrb.Tabs(
+        rrb.Grid(*overview, name="overview"),
+        rrb.Grid(*levels, name="torque per level"),
+        rrb.Grid(*joints, name="joints, leak force, timing"),
+        *docs,
+    )
+    return rrb.Blueprint(rrb.Horizontal(left, right, column_shares=[2, 3]), collapse_panels=True)
+
+
+# --- entry point ---------------------------------------------------------------------------
+
+def write_rrd(runs: list[RunData], path: Path, recording_id: str | None = None) -> Path:
+    """Write one recording with a subtree per run (methods must be distinct); atomic."""
+    import rerun as rr
+
+    if not runs:
+        raise ValueError("no runs to record")
+    ms = [r.method for r in runs]
+    if len(set(ms)) != len(ms):
+        raise ValueError(f"one entity tree per method: methods repeat in {ms}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    created = (runs[0].doc or {}).get("created", "")
+    rid = recording_id or f"{runs[0].name}/{'+'.join(ms)}/{created}"
+    rec = rr.RecordingStream("nscli", recording_id=rid)
+    try:
+        rec.save(str(tmp), default_blueprint=blueprint(runs))
+        rec.send_recording_name(f"{runs[0].name}: {', '.join(ms)}")
+        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        compare = len(runs) > 1
+        for k, run in enumerate(runs):
+            w = _Writer(rr, rec, run, k if compare else None)
+            rec.log(f"/{run.method}", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            w.robot()
+            w.world()
+            w.series()
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            rec.disconnect()
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        raise
+    return path
