@@ -206,7 +206,7 @@ class Variation:
             raise ValueError(f"cannot perturb {self.key}: its value {nominal!r} is not a number or a list of numbers")
         n = len(x)
         d = rng.uniform(self.a, self.b, n) if self.dist == "uniform" else rng.normal(self.a, self.b, n)
-        out = [float(v * (1.0 + dv)) if self.relative else float(v + dv) for v, dv in zip(x, d)]
+        out = [float(v * (1.0 + dv)) if self.relative else float(v + dv) for v, dv in zip(x, d, strict=True)]
         return out if vec else out[0]
 
 
@@ -505,7 +505,7 @@ def plan(design: SweepDesign) -> list[RunSpec]:
         name = str(raw.get("name") or Path(path).stem)
         resolved_cache: dict[str, Any] = {}
         for combo in itertools.product(*(a.values for a in design.grid)):
-            params = {a.key: v for a, v in zip(design.grid, combo)}
+            params = {a.key: v for a, v in zip(design.grid, combo, strict=True)}
             base = fixed + sorted(params.items(), key=lambda kv: kv[0])
             for method in design.methods:
                 for seed in design.seeds:
@@ -679,7 +679,7 @@ class DaskEngine:
         try:
             by_key = {f"nscli-sweep-{s.run_id}": s for s in specs}
             futures = client.map(execute, list(specs), key=list(by_key), pure=False)
-            for f in dask_completed(futures):
+            for f in dask_completed(futures, loop=client.loop):
                 s = by_key[f.key]
                 try:
                     out: Outcome | Lost = f.result()

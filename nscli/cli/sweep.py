@@ -17,7 +17,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from .. import sweep as sw
 from ..projectors import METHODS
-from . import report
+from . import progress, report
 from .run import EXIT_DIVERGED
 
 
@@ -112,7 +112,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
                    TextColumn("[green]{task.fields[ok]} ok[/] [yellow]{task.fields[diverged]} diverged[/] "
                               "[red]{task.fields[failed]} failed[/]"),
                    TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
-                   console=err, disable=not err.is_terminal, transient=False)
+                   console=err, disable=not progress.enabled(err), transient=False)
     task = None
 
     def on_start(p: sw.Progress) -> None:
@@ -144,7 +144,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
               + (f", {p.lost} lost" if p.lost else "") + f"; skipped {p.skipped} finished before")
     status = Counter(res.table["status"]) if len(res.table) else Counter()
     bad = res.table[res.table["status"] != sw.OK] if len(res.table) else res.table
-    for (st, reason), n in Counter(zip(bad.get("status", []), bad.get("reason", []))).most_common(5):
+    for (st, reason), n in Counter(zip(bad.get("status", []), bad.get("reason", []), strict=True)).most_common(5):
         con.print(f"  {n} {st}: {reason}")
     for w in res.warnings:
         con.print(f"  warning: {w}")
