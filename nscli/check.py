@@ -155,6 +155,14 @@ DIRECTIONS: dict[str, Tolerance] = {
     "time_in_contact_zone": _tol("either", 0.0, ONE_STEP),  # [s]
     "min_distance": _tol("higher", PHYSICS_REL, 1e-9),  # [m] collision constraints
     "penetration_max": _tol("lower", PHYSICS_REL, 1e-9),  # [m]
+    # per schedule event, events[<k>].<metric> (torque_jump_max, torque_rate_violations, kind: as above)
+    "index": EXACT,
+    "tasks": EXACT,
+    "at": _tol("either", PHYSICS_REL, 1e-9),  # [s]
+    "over": _tol("either", PHYSICS_REL, 1e-9),  # [s]
+    "priority_leak_max_during": _tol("lower", PHYSICS_REL, 1e-10),
+    "priority_leak_max_after": _tol("lower", PHYSICS_REL, 1e-10),
+    "settling_time_after": _tol("lower", 0.0, ONE_STEP, null_worst=True),  # [s]
 }
 #: timing is wall clock (machine dependent): ignored unless a suite gives a tolerance
 TIMING: dict[str, Tolerance] = {
@@ -168,11 +176,14 @@ STRUCTURAL = {"steps", "level", "kind"}
 TOP_METRICS = {"steps", "diverged", "diverged_at", "diverged_reason", "torque_jump_max", "torque_rate_max",
                "torque_rate_violations", "torque_max", "torque_saturation_steps", "projected_torque_rate_max",
                "feasibility_ratio_min", "tau_mu_power_max", "tau_mu_max"}
-LEVEL_METRICS = set(DIRECTIONS) - TOP_METRICS - {"steps", "diverged"} | {"feasibility_ratio_min"}
+EVENT_METRICS = {"index", "kind", "tasks", "at", "over", "torque_jump_max", "torque_rate_violations",
+                 "priority_leak_max_during", "priority_leak_max_after", "settling_time_after"}
+LEVEL_METRICS = (set(DIRECTIONS) - TOP_METRICS - EVENT_METRICS - {"steps", "diverged"}) | {"feasibility_ratio_min", "kind"}
 
 
 def default_tolerance(key: str) -> Tolerance:
-    """The default tolerance of a flattened metric key (``levels.tcp.settling_time``)."""
+    """The default tolerance of a flattened metric key (``levels.tcp.settling_time``):
+    by the metric's name, the last part of the key."""
     leaf = key.rsplit(".", 1)[-1]
     if key.startswith("timing."):
         return TIMING.get(leaf, _tol("either", 0.5, 0.0, ignore=True))
@@ -436,6 +447,11 @@ def _check_metric_key(f: str, path: str, key: str, sc: Any) -> None:
         if len(parts) != 2 or parts[1] not in TIMING:
             raise SuiteError(f, path, f"unknown timing metric; {did_you_mean(parts[-1], sorted(TIMING))}")
         return
+    ev = re.match(r"^events\[(\d+)\]\.(\w+)$", key)
+    if ev:
+        if ev.group(2) not in EVENT_METRICS:
+            raise SuiteError(f, path, f"unknown event metric; {did_you_mean(ev.group(2), sorted(EVENT_METRICS))}")
+        return
     if parts[0] == "levels":
         if len(parts) != 3:
             raise SuiteError(f, path, "level metrics are levels.<task>.<metric>")
@@ -609,10 +625,14 @@ class RunCheck:
 
 
 def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"levels": {"tcp": {"x": 1}}, "events": [{"y": 2}]}`` -> ``levels.tcp.x``, ``events[0].y``."""
     out: dict[str, Any] = {}
     for k, v in d.items():
         if isinstance(v, dict):
             out.update(flatten(v, f"{prefix}{k}."))
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for i, x in enumerate(v):
+                out.update(flatten(x, f"{prefix}{k}[{i}]."))
         else:
             out[f"{prefix}{k}"] = v
     return out
@@ -645,7 +665,7 @@ def compare_value(metric: str, base: Any, now: Any, tol: Tolerance) -> Row:
             return Row(metric, base, now, None, False, tol, "improved" if better else "regressed")
         return Row(metric, base, now, None, False, tol, "regressed")
     diff = float(now) - float(base)
-    rel = base != 0
+    rel = base != 0 and not (isinstance(base, int) and isinstance(now, int))  # counts: absolute change
     change = diff / abs(base) if rel else diff
     if abs(diff) <= tol.bound(float(base)):
         return Row(metric, base, now, change, rel, tol, "ok")
@@ -687,15 +707,33 @@ def evaluate(spec: RunSpec, now: dict[str, Any]) -> tuple[ExpectationResult, ...
 
 
 def scenario_changes(base: dict[str, Any], now: dict[str, Any], limit: int = 6) -> list[str]:
-    """Key paths where the resolved scenarios differ (description ignored)."""
-    a = flatten({k: v for k, v in (base.get("resolved_scenario") or {}).items() if k != "description"})
-    b = flatten({k: v for k, v in (now.get("resolved_scenario") or {}).items() if k != "description"})
-    diffs = [f"{k}: {_short(a.get(k))} -> {_short(b.get(k))}" for k in list(b) + [k for k in a if k not in b]
-             if a.get(k) != b.get(k)]
+    """``path: old -> new`` where the resolved scenarios differ (description ignored)."""
+    a = {k: v for k, v in (base.get("resolved_scenario") or {}).items() if k != "description"}
+    b = {k: v for k, v in (now.get("resolved_scenario") or {}).items() if k != "description"}
+    diffs: list[str] = []
+    _diff(a, b, "", diffs)
     return diffs[:limit] + ([f"... {len(diffs) - limit} more"] if len(diffs) > limit else [])
 
 
+_ABSENT = object()
+
+
+def _diff(a: Any, b: Any, path: str, out: list[str]) -> None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in list(b) + [k for k in a if k not in b]:
+            _diff(a.get(k, _ABSENT), b.get(k, _ABSENT), f"{path}.{k}" if path else str(k), out)
+    elif isinstance(a, list) and isinstance(b, list) and len(a) == len(b) and any(isinstance(x, (dict, list)) for x in a):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _diff(x, y, f"{path}[{i}]", out)
+    elif a != b:
+        empty = (None, [], {})
+        if not ((a is _ABSENT and b in empty) or (b is _ABSENT and a in empty)):  # a key added empty: no change
+            out.append(f"{path}: {_short(a)} -> {_short(b)}")
+
+
 def _short(v: Any) -> str:
+    if v is _ABSENT:
+        return "(none)"
     s = json.dumps(v) if not isinstance(v, str) else v
     return s if len(s) <= 40 else s[:37] + "..."
 
@@ -876,7 +914,7 @@ class CheckReport:
 
 def _run_json(r: RunCheck) -> dict[str, Any]:
     return {
-        "run": r.spec.id, "method": r.spec.method, "key": r.spec.key, "status": r.status,
+        "run": r.spec.id, "method": r.spec.method, "key": r.spec.key, "status": r.status, "entry": r.spec.where,
         "scenario_file": r.spec.scenario_file, "set": {k: v for k, v in r.spec.overrides},
         "baseline_file": str(r.baseline_file), "baseline_problem": r.baseline_problem, "error": r.error,
         "detail": r.detail, "wall_s": r.wall_s, "written": r.written, "notes": list(r.notes),

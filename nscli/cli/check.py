@@ -24,7 +24,9 @@ def _change(row: chk.Row) -> str:
         return "" if row.baseline == row.now else "changed"
     if row.change == 0:
         return "0"
-    return f"{100 * row.change:+.3g}%" if row.relative else f"{row.change:+.3g}"
+    if not row.relative:
+        return f"{row.change:+.3g}"
+    return f"{1 + row.change:.3g}x" if abs(row.change) >= 10 else f"{100 * row.change:+.3g}%"
 
 
 def _styled(status: str) -> str:
@@ -32,10 +34,14 @@ def _styled(status: str) -> str:
     return f"[{s}]{status}[/]" if s else status
 
 
+def _shown(x: chk.Row, r: chk.RunCheck, brief: bool) -> bool:
+    if brief:  # what is not ok (without a baseline everything is new: not worth a row each)
+        return x.status not in ({"ok"} if r.compared else {"ok", "new"})
+    return not (x.status == "ok" and x.metric.rsplit(".", 1)[-1] in ("level", "kind"))
+
+
 def run_table(r: chk.RunCheck, brief: bool) -> Table | None:
-    quiet = {"ok", "new"} if brief and not r.compared else {"ok"}
-    rows = [x for x in r.rows
-            if not (x.status in quiet and (brief or x.metric.rsplit(".", 1)[-1] in chk.STRUCTURAL - {"steps"}))]
+    rows = [x for x in r.rows if _shown(x, r, brief)]
     exps = [e for e in r.expectations if not (brief and e.status == "ok")]
     if not rows and not exps:
         return None
@@ -44,12 +50,12 @@ def run_table(r: chk.RunCheck, brief: bool) -> Table | None:
                        ("tolerance", "right"), ("better", "left"), ("status", "left")]:
         t.add_column(name, justify=just)  # type: ignore[arg-type]
     for i, x in enumerate(rows):
-        t.add_row(x.metric, chk.fmt(x.baseline) if x.in_baseline else "-", chk.fmt(x.now) if x.in_now else "-",
-                  _change(x), x.tolerance.describe(),
+        t.add_row(escape(x.metric), escape(chk.fmt(x.baseline)) if x.in_baseline else "-",
+                  escape(chk.fmt(x.now)) if x.in_now else "-", _change(x), x.tolerance.describe(),
                   x.tolerance.direction, _styled(x.status), end_section=i == len(rows) - 1 and bool(exps))
     for e in exps:
-        t.add_row(e.expectation.metric, "", chk.fmt(e.now), escape(e.why), f"expect {e.expectation.describe()}",
-                  "", _styled(e.status))
+        t.add_row(escape(e.expectation.metric), "", escape(chk.fmt(e.now)), escape(e.why),
+                  escape(f"expect {e.expectation.describe()}"), "", _styled(e.status))
     return t
 
 
@@ -98,10 +104,9 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
         raise click.ClickException(f"no suite file {suite} here; run from the project root or give SUITE")
     s = chk.load_suite(suite, baselines)
     try:
-        s.select(only)
+        total = len(s.select(only).runs)
     except chk.SuiteError as exc:
         raise click.BadParameter(exc.message, param_hint="--only") from None
-    total = len(s.select(only).runs)
     done = [0]
 
     def progress(o: chk.Outcome) -> None:

@@ -1,0 +1,35 @@
+# Guard a controller in CI with nscli: the tests, then `nscli check` of the suite against
+# the committed baselines (README, "Guarding your controller in CI"). Copy this file to
+# .github/workflows/ of your repository; keep the two steps, adapt the install line.
+name: nscli
+
+on:
+  push:
+  pull_request:
+
+jobs:
+  check:
+    runs-on: ubuntu-latest
+    timeout-minutes: 30
+    steps:
+      - uses: actions/checkout@v4
+      - uses: actions/setup-python@v5
+        with:
+          python-version: "3.11"
+          cache: pip
+      - name: Install
+        # this repository; elsewhere e.g. pip install "nscli @ git+https://<your nscli remote>"
+        run: python -m pip install -e ".[test]"
+      - name: Tests
+        run: python -m pytest -q
+      - name: Regression check against results/baselines
+        # exit 4: a metric regressed or an expectation is broken; 5: a run could not run;
+        # 1: a baseline is missing or unusable (run `nscli check --update`, commit it)
+        run: nscli check --jobs 2 --brief --junit reports/nscli-check.xml --json reports/nscli-check.json
+      - name: Upload the check reports
+        if: always()
+        uses: actions/upload-artifact@v4
+        with:
+          name: nscli-check
+          path: reports/
+          if-no-files-found: ignore
