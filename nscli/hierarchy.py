@@ -80,57 +80,80 @@ class Hierarchy:
     def _metric(self, state: State) -> tuple[np.ndarray | None, np.ndarray | None]:
         return (state.L, state.Linv) if self.dynamic else (None, None)
 
-    def factors(self, state: State, evals: list[TaskEval]):
-        """Yield (i, B_i, J~_i, gate_i, a_i) level by level (the algorithm above)."""
+    def full_stack(self) -> list[tuple[int, float]]:
+        return [(i, 1.0) for i in range(self.r)]
+
+    def factors(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None = None):
+        """Yield (entry, task index, presence, B, J~, gate, a) per stack entry (the algorithm above).
+
+        ``stack`` lists (task index, presence p) from the highest level down (default: every
+        task once, p = 1); an entry's direction activations are p a_k (:mod:`nscli.schedule`).
+        """
         n = state.n
         L, Linv = self._metric(state)
         B = np.eye(n)
-        for i, (task, ev) in enumerate(zip(self.tasks, evals)):
+        stack = self.full_stack() if stack is None else stack
+        last = len(stack) - 1
+        for e, (i, p) in enumerate(stack):
+            task, ev = self.tasks[i], evals[i]
             Jt = ev.J if Linv is None else ev.J @ Linv.T
             gate = self.projector.gate(task, ev)
             sigma, V = _directions(Jt @ B)
             a = self.projector.direction_activation(sigma) * gate
             a[sigma == 0.0] = 0.0
-            yield i, B, Jt, gate, a
-            c = 1.0 - np.sqrt(np.clip(1.0 - a, 0.0, 1.0))
+            yield e, i, p, B, Jt, gate, a
+            if e == last:
+                break
+            c = 1.0 - np.sqrt(np.clip(1.0 - p * a, 0.0, 1.0))
             if np.any(c):
                 B = B - ((B @ V) * c) @ V.T
 
-    def compute(self, state: State, evals: list[TaskEval]) -> LevelsOut:
+    def compute(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None = None) -> LevelsOut:
+        """Torques and diagnostics per *task* (a task standing twice in the stack sums)."""
         r, n = self.r, state.n
         L, _ = self._metric(state)
-        tau_t = np.zeros((r, n))  # in tilde coordinates
-        Jts = []
-        gate = np.ones(r)
-        act_min = np.ones(r)
+        stack = self.full_stack() if stack is None else stack
+        m = len(stack)
+        ent_t = np.zeros((m, n))  # per stack entry, tilde coordinates
+        Jts: dict[int, np.ndarray] = {}
+        gate = np.zeros(r)
+        act_min = np.zeros(r)
         raw = np.zeros((r, n))
-        for i, B, Jt, g, a in self.factors(state, evals):
+        primary: dict[int, tuple[int, float]] = {}
+        for e, i, p, B, Jt, g, a in self.factors(state, evals, stack):
             f = Jt.T @ evals[i].F
-            tau_t[i] = B @ (B.T @ f)
-            Jts.append(Jt)
-            gate[i] = g
-            act_min[i] = float(a.min()) if a.size else 1.0
+            ent_t[e] = p * (B @ (B.T @ f))
+            Jts[i] = Jt
+            if i not in primary or p > primary[i][1]:
+                primary[i] = (e, p)
+                gate[i] = g
+                act_min[i] = p * (float(a.min()) if a.size else 1.0)
             raw[i] = evals[i].J.T @ evals[i].F
-        tau = tau_t if L is None else tau_t @ L.T
-        # leaks: what all lower levels together do to level i
-        below_t = np.zeros(n)
-        below = np.zeros(n)
+        ent = ent_t if L is None else ent_t @ L.T
+        tau_t = np.zeros((r, n))
+        tau = np.zeros((r, n))
+        for e, (i, _) in enumerate(stack):
+            tau_t[i] += ent_t[e]
+            tau[i] += ent[e]
+        # leaks: what all entries below a task's (primary) entry do to that task
+        below_t = np.cumsum(ent_t[::-1], axis=0)[::-1]  # below_t[e] = sum of entries e..m-1
+        below = np.cumsum(ent[::-1], axis=0)[::-1]
         leak_acc = np.zeros(r)
         leak_force = np.zeros(r)
-        for i in range(r - 1, -1, -1):
-            if i < r - 1:
-                J = evals[i].J
-                leak_acc[i] = float(np.linalg.norm(Jts[i] @ below_t if L is not None else J @ state.minv_times(below)))
-                leak_force[i] = float(np.linalg.norm(np.linalg.lstsq(J @ J.T, J @ below, rcond=None)[0]))
-            below_t += tau_t[i]
-            below += tau[i]
+        for i, (e, _) in primary.items():
+            if e + 1 >= m:
+                continue
+            J = evals[i].J
+            bt, bq = below_t[e + 1], below[e + 1]
+            leak_acc[i] = float(np.linalg.norm(Jts[i] @ bt if L is not None else J @ state.minv_times(bq)))
+            leak_force[i] = float(np.linalg.norm(np.linalg.lstsq(J @ J.T, J @ bq, rcond=None)[0]))
         return LevelsOut(tau, raw, gate, act_min, leak_acc, leak_force)
 
-    def projectors(self, state: State, evals: list[TaskEval]) -> list[np.ndarray]:
-        """The torque projectors N_i (tau_i = N_i J_i^T F_i), for tests and plots."""
+    def projectors(self, state: State, evals: list[TaskEval], stack=None) -> list[np.ndarray]:
+        """The torque projectors N_e per stack entry (tau_e = p N_e J^T F), for tests and plots."""
         L, Linv = self._metric(state)
         out = []
-        for _, B, _, _, _ in self.factors(state, evals):
+        for _, _, _, B, _, _, _ in self.factors(state, evals, stack):
             P = B @ B.T
             out.append(P if L is None else L @ P @ Linv)
         return out

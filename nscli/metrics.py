@@ -118,6 +118,46 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["energy_final"] = _f(S[-1]) if N else None
         levels[task.name] = L
     out["levels"] = levels
+    if sc.schedule is not None:
+        out["events"] = _events(res, jump)
+    return out
+
+
+def _events(res: RunResult, jump: np.ndarray) -> list[dict[str, Any]]:
+    """Per schedule event: torque jumps in its window, leaks during and after, re-settling."""
+    sc = res.scenario
+    s = res.series
+    dt = sc.sim.dt
+    t = s.t
+    tol = sc.metrics.settle_tol
+    evs = sc.schedule.events  # type: ignore[union-attr]
+    t_end = float(t[-1]) + dt if t.size else 0.0
+    out = []
+    for k, e in enumerate(evs):
+        w0, w1 = e.at, e.at + max(e.over, dt)
+        nxt = evs[k + 1].at if k + 1 < len(evs) else t_end
+        tj = t[1:]
+        in_jump = (tj >= w0) & (tj <= w1 + 0.5 * dt)
+        jw = jump[in_jump] if jump.size else np.zeros(0)
+        during = (t >= w0) & (t <= w1)
+        after = (t > w1) & (t < nxt)
+        names = [sc.tasks[i].name for i in e.tasks]
+        regular = [i for i in e.tasks if not sc.tasks[i].is_constraint and e.kind != "deactivate"]
+        settle = None
+        if regular and np.any(after):
+            err = np.max(s.error[after][:, regular], axis=1)
+            ta = t[after]
+            if err[-1] < tol:
+                above = np.nonzero(err >= tol)[0]
+                settle = 0.0 if above.size == 0 else float(ta[above[-1] + 1] - w1)
+        out.append({
+            "index": e.index, "kind": e.kind, "tasks": names, "at": e.at, "over": e.over,
+            "torque_jump_max": _max(jw) or 0.0,
+            "torque_rate_violations": int(np.sum(jw / dt > sc.metrics.torque_rate_limit)),
+            "priority_leak_max_during": _max(s.leak_acc[during]) if np.any(during) else None,
+            "priority_leak_max_after": _max(s.leak_acc[after]) if np.any(after) else None,
+            "settling_time_after": settle,
+        })
     return out
 
 

@@ -88,7 +88,7 @@ class Controller:
         self.sc = sc
         self.hierarchy = Hierarchy(sc.tasks, sc.projector.build(), dynamic=sc.projector.weighting == "dynamic")
         self.regular = [i for i, t in enumerate(sc.tasks) if not t.is_constraint]
-        self.energies = len(self.regular) >= 1
+        self.energies = len(self.regular) >= 1 and sc.schedule is None  # 2013 energies need a fixed stack
         self.comp = sc.controller.coriolis_compensation
         if self.comp:
             g = sc.sim.gravity
@@ -119,6 +119,7 @@ def simulate(sc: Scenario) -> RunResult:
     ctl = Controller(sc)
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp)
     regular = ctl.regular
+    sched = sc.schedule
     gcomp = sc.controller.gravity_compensation
     vmax = sc.sim.max_joint_velocity
     effort = sc.robot.effort if sc.sim.torque_limits else None
@@ -136,8 +137,12 @@ def simulate(sc: Scenario) -> RunResult:
                 break
             t0 = perf()
             state.update(t, q, v)
+            stack = None
+            if sched is not None:
+                sched.apply_parameters(t)
+                stack = sched.stack(t)
             evals = ctl.hierarchy.evaluate(state)
-            out = ctl.hierarchy.compute(state, evals)
+            out = ctl.hierarchy.compute(state, evals, stack)
             tau = out.tau.sum(axis=0)
             if gcomp:
                 tau = tau + state.g

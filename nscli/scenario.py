@@ -26,12 +26,15 @@ from .tasks import KINDS, CartesianTask, Collision, JointLimit, JointTask, Manip
 from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
 from .trajectory import Reference
 from .world import Obstacle
+from .schedule import Event, Schedule, ScheduleError
+from .tasks.base import Compliance
 from . import geometry
 
 SCHEMA = 1
 _MISSING = object()
 
-TOP_KEYS = {"schema", "name", "description", "robot", "sim", "world", "tasks", "projector", "controller", "metrics"}
+TOP_KEYS = {"schema", "name", "description", "robot", "sim", "world", "tasks", "schedule", "projector", "controller",
+            "metrics"}
 OBSTACLE_KINDS = ("box", "sphere", "capsule", "cylinder", "mesh")
 KIND_AXES = {
     "cartesian_position": POSITION_AXES,
@@ -109,6 +112,7 @@ class Scenario:
     metrics: MetricsSpec
     resolved: dict[str, Any]
     world: list[Obstacle] = field(default_factory=list)
+    schedule: Schedule | None = None
 
     @property
     def method(self) -> str:
@@ -315,7 +319,78 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
     tasks = _tasks(rd, top, robot, shape, world)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
-    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world)
+    schedule = _schedule(rd, top, tasks, proj, sim)
+    if schedule is not None and controller.coriolis_compensation:
+        rd.fail("controller.coriolis_compensation", "cannot be combined with a `schedule` (2013 assumes a fixed hierarchy)")
+    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule)
+
+
+def _schedule(rd: _Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, sim: SimSpec) -> Schedule | None:
+    items = rd.get(top, "schedule", "", [])
+    if not isinstance(items, list):
+        rd.fail("schedule", "must be a list of events")
+    if not items:
+        return None
+    names = [t.name for t in tasks]
+    actions = ("activate", "deactivate", "swap", "move", "set")
+    events: list[Event] = []
+    for k, node in enumerate(items):
+        path = f"schedule[{k}]"
+        if not isinstance(node, dict):
+            rd.fail(path, f"must be a mapping: at, over and one of {list(actions)}")
+        rd.mapping(node, path, {"at", "over", *actions})
+        act = [a for a in actions if a in node]
+        if len(act) != 1:
+            rd.fail(path, f"give exactly one of {list(actions)}")
+        kind = act[0]
+        at = rd.number(node, "at", path, nonneg=True)
+        over = rd.number(node, "over", path, 0.0, nonneg=True)
+        val = node[kind]
+
+        def task_index(name, p):
+            if name not in names:
+                rd.fail(p, f"{name!r} is not a task of this scenario; {did_you_mean(str(name), names)}")
+            return names.index(name)
+
+        level, changes = None, {}
+        if kind in ("activate", "deactivate"):
+            idx = (task_index(val, f"{path}.{kind}"),)
+        elif kind == "swap":
+            if not isinstance(val, list) or len(val) != 2 or val[0] == val[1]:
+                rd.fail(f"{path}.swap", "must name two different tasks, e.g. [rotation, joint1]")
+            idx = (task_index(val[0], f"{path}.swap[0]"), task_index(val[1], f"{path}.swap[1]"))
+        elif kind == "move":
+            m = rd.mapping(val, f"{path}.move", {"task", "level"})
+            idx = (task_index(rd.string(m, "task", f"{path}.move"), f"{path}.move.task"),)
+            lv = rd.get(m, "level", f"{path}.move")
+            if not isinstance(lv, int) or isinstance(lv, bool) or lv < 1:
+                rd.fail(f"{path}.move.level", f"must be a level number >= 1 (1 = highest), got {lv!r}")
+            level = lv - 1
+        else:
+            m = rd.mapping(val, f"{path}.set", {"task", "target", "stiffness", "damping"})
+            ti = task_index(rd.string(m, "task", f"{path}.set"), f"{path}.set.task")
+            task = tasks[ti]
+            if not isinstance(task, Compliance):
+                rd.fail(f"{path}.set.task", f"{task.name!r} is a constraint; `set` changes targets and gains of regular tasks")
+            idx = (ti,)
+            if "target" in m:
+                changes["target"] = Reference.constant(rd.vector(m, "target", f"{path}.set", task.reference.dim))
+            for g in ("stiffness", "damping"):
+                if g in m:
+                    changes[g] = rd.gains(m, g, f"{path}.set", task.dim)
+            if not changes:
+                rd.fail(f"{path}.set", "give at least one of target, stiffness, damping")
+        if at + over > sim.duration + 1e-12:
+            rd.fail(f"{path}.at", f"the window ends at {at + over:g} s, after the run ({sim.duration:g} s)")
+        if events and at < events[-1].end - 1e-12:
+            rd.fail(f"{path}.at", f"starts at {at:g} s, inside the window of schedule[{k - 1}] (until {events[-1].end:g} s); "
+                                  "events must come in time order without overlapping")
+        events.append(Event(k, kind, at, over, idx, level, changes))
+    try:
+        sched = Schedule(events, len(tasks), proj.method == "continuous", proj.shape, tasks)
+    except ScheduleError as exc:
+        rd.fail(f"schedule[{exc.index}].{exc.key}", exc.message)
+    return sched
 
 
 def _robot(rd: _Reader, top: dict, base: Path | None) -> RobotModel:

@@ -1,0 +1,239 @@
+"""Dynamic hierarchies: timed events that change the stack during a run.
+
+Events (``schedule:`` in a scenario), each over a window [at, at + over]:
+
+- ``activate: TASK`` / ``deactivate: TASK`` - the task enters or leaves the hierarchy
+  (a task whose first event is ``activate`` starts outside it);
+- ``swap: [A, B]`` - the two tasks exchange their priority levels;
+- ``move: {task: X, level: L}`` - X moves to level L (1 = highest) of the present stack;
+- ``set: {task: X, target: [...], stiffness: ..., damping: ...}`` - new reference or gains.
+
+**How transitions are realised.** Every entry of the stack carries a *presence*
+p in [0, 1]. An entry's torque is p N_i J_i^T F_i and the activations of its singular
+directions are p a_k (so the levels below gain or lose those directions gradually; see
+:mod:`nscli.hierarchy`). Under ``continuous`` the event variable is time: s(t) goes from 0
+at ``at`` to 1 at ``at + over`` through the same shape as the constraint activations
+(cubic 3u^2 - 2u^3 or linear); under ``discontinuous`` and ``dls`` s jumps to 1 at ``at``,
+as in classical stacks.
+
+- activate: the entering task has p = s; deactivate: p = 1 - s.
+- move and swap: for the duration of the window each moved task stands in the stack
+  twice, at its old level with p = 1 - s and at its new level with p = s. For a swap of
+  A (level i) and B (level j > i) the stack is
+  (..., B[s], A[1-s], ..., A[s], B[1-s], ...): at s = 0 it is the old order, at s = 1
+  the new one, and in between A is restricted by a growing share of B's directions.
+- set: x_d = (1 - s) x_old + s x_new (with x_d' including s' (x_new - x_old)), and
+  K, D interpolated the same way.
+
+Outside the windows every presence is 0 or 1, so the hierarchy is exactly the strict one.
+Windows must not overlap (checked when the scenario is loaded).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .activation import shape_value
+from .trajectory import Reference
+
+KINDS = ("activate", "deactivate", "swap", "move", "set")
+
+
+@dataclass(frozen=True)
+class Event:
+    index: int
+    kind: str
+    at: float  # [s]
+    over: float  # [s]
+    tasks: tuple[int, ...]  # affected task indices (activate/deactivate/set: one; swap: two)
+    level: int | None = None  # move: new level, 0-based in the present stack
+    changes: dict = field(default_factory=dict)  # set: {"target": Reference, "stiffness": arr, "damping": arr}
+
+    @property
+    def end(self) -> float:
+        return self.at + self.over
+
+
+class ScheduleError(ValueError):
+    """An event that cannot happen (its key is ``key`` inside schedule[index])."""
+
+    def __init__(self, index: int, key: str, message: str) -> None:
+        self.index, self.key, self.message = index, key, message
+        super().__init__(message)
+
+
+class BlendedReference:
+    """x_d(t) = (1 - s) old(t) + s new(t) over an event window."""
+
+    def __init__(self, old, new, progress) -> None:
+        self.old, self.new, self.progress = old, new, progress
+        self.kind = "blend"
+
+    @property
+    def dim(self) -> int:
+        return self.old.dim
+
+    def __call__(self, t: float):
+        s, ds = self.progress(t)
+        xo, vo = self.old(t)
+        xn, vn = self.new(t)
+        return (1.0 - s) * xo + s * xn, (1.0 - s) * vo + s * vn + ds * (xn - xo)
+
+
+class Schedule:
+    """The stack (task index, presence) at any time, and the time-varying task parameters."""
+
+    def __init__(self, events: list[Event], ntasks: int, continuous: bool, shape: str, tasks) -> None:
+        self.events = sorted(events, key=lambda e: e.at)
+        self.n = ntasks
+        self.continuous = continuous
+        self.shape = shape
+        self.tasks = tasks
+        first = {}
+        for e in self.events:
+            for i in e.tasks:
+                first.setdefault(i, e.kind)
+        # a task whose first event is `activate` starts outside the hierarchy
+        self.initial = [i for i in range(ntasks) if first.get(i) != "activate"]
+        # orders before each event (and after the last)
+        self.orders = [list(self.initial)]
+        for e in self.events:
+            self._check(self.orders[-1], e)
+            self.orders.append(self._apply(self.orders[-1], e))
+        self._gains = self._gain_tables()
+
+    # --- event variable -----------------------------------------------------------------
+    def progress(self, e: Event, t: float) -> tuple[float, float]:
+        """(s, ds/dt) of event e at time t."""
+        if not self.continuous or e.over <= 0.0:
+            return (1.0, 0.0) if t >= e.at else (0.0, 0.0)
+        u = (t - e.at) / e.over
+        if u <= 0.0:
+            return 0.0, 0.0
+        if u >= 1.0:
+            return 1.0, 0.0
+        if self.shape == "linear":
+            return u, 1.0 / e.over
+        return shape_value("cubic", u), 6.0 * u * (1.0 - u) / e.over
+
+    # --- orders ----------------------------------------------------------------------------
+    def _check(self, order: list[int], e: Event) -> None:
+        names = [t.name for t in self.tasks]
+        if e.kind == "activate" and e.tasks[0] in order:
+            raise ScheduleError(e.index, "activate", f"{names[e.tasks[0]]!r} is already in the hierarchy at {e.at:g} s")
+        if e.kind in ("deactivate", "swap", "move", "set") and any(i not in order for i in e.tasks):
+            raise ScheduleError(e.index, e.kind, f"{[names[i] for i in e.tasks]} must be in the hierarchy at {e.at:g} s")
+        if e.kind == "move" and (e.level or 0) >= len(order):
+            raise ScheduleError(e.index, "move.level", f"the hierarchy has {len(order)} levels at {e.at:g} s")
+
+    def _apply(self, order: list[int], e: Event) -> list[int]:
+        o = list(order)
+        if e.kind == "activate":
+            x = e.tasks[0]
+            if x not in o:  # after the last present task declared before it
+                pos = 0
+                for k, i in enumerate(o):
+                    if i < x:
+                        pos = k + 1
+                o.insert(pos, x)
+            return o
+        if e.kind == "deactivate":
+            return [i for i in o if i != e.tasks[0]]
+        if e.kind == "swap":
+            a, b = e.tasks
+            ia, ib = o.index(a), o.index(b)
+            o[ia], o[ib] = b, a
+            return o
+        if e.kind == "move":
+            x = e.tasks[0]
+            o.remove(x)
+            o.insert(min(e.level or 0, len(o)), x)
+            return o
+        return o
+
+    def stack(self, t: float) -> list[tuple[int, float]]:
+        """(task index, presence) from the highest level down, at time t."""
+        k = 0
+        while k < len(self.events) and t >= (self.events[k].end if self.continuous else self.events[k].at):
+            k += 1
+        base = self.orders[k]
+        if k < len(self.events) and self.continuous and t >= self.events[k].at:
+            e = self.events[k]
+            s, _ = self.progress(e, t)
+            return [(i, p) for i, p in self._transition(base, self.orders[k + 1], e, s) if p > 0.0]
+        return [(i, 1.0) for i in base]
+
+    def _transition(self, old: list[int], new: list[int], e: Event, s: float) -> list[tuple[int, float]]:
+        if e.kind == "activate":
+            return [(i, s if i == e.tasks[0] else 1.0) for i in new]
+        if e.kind == "deactivate":
+            return [(i, 1.0 - s if i == e.tasks[0] else 1.0) for i in old]
+        if e.kind == "set":
+            return [(i, 1.0) for i in old]
+        moved = set(e.tasks)
+        out: list[tuple[int, float]] = []
+        # merge: walk both orders; unmoved tasks appear once, moved ones twice
+        io = inew = 0
+        while io < len(old) or inew < len(new):
+            if inew < len(new) and new[inew] in moved:
+                out.append((new[inew], s))
+                inew += 1
+                continue
+            if io < len(old) and old[io] in moved:
+                out.append((old[io], 1.0 - s))
+                io += 1
+                continue
+            # both point at the same unmoved task
+            out.append((old[io], 1.0))
+            io += 1
+            inew += 1
+        return out
+
+    # --- task parameters --------------------------------------------------------------------
+    def _gain_tables(self):
+        """Per `set` event: the (K, D, reference) before it, in event order."""
+        table = {}
+        current = {}
+        for e in self.events:
+            if e.kind != "set":
+                continue
+            ti = e.tasks[0]
+            task = self.tasks[ti]
+            K0, D0, R0 = current.get(ti, (task.K.copy(), task.D.copy(), task.reference))
+            K1 = e.changes.get("stiffness", K0)
+            D1 = e.changes.get("damping", D0)
+            R1 = e.changes.get("target", R0)
+            table[e.index] = (K0, D0, R0, K1, D1, R1)
+            current[ti] = (K1, D1, R1)
+        return table
+
+    def apply_parameters(self, t: float) -> None:
+        """Set gains and references of tasks with `set` events for time t."""
+        for e in self.events:
+            if e.kind != "set":
+                continue
+            K0, D0, R0, K1, D1, R1 = self._gains[e.index]
+            task = self.tasks[e.tasks[0]]
+            if t < e.at:
+                if e is self._first_set(e.tasks[0]):
+                    task.K, task.D, task.reference = K0, D0, R0
+                continue
+            s, _ = self.progress(e, t)
+            task.K = (1.0 - s) * K0 + s * K1
+            task.D = (1.0 - s) * D0 + s * D1
+            if s >= 1.0:
+                task.reference = R1
+            else:
+                task.reference = BlendedReference(R0, R1, lambda tt, e=e: self.progress(e, tt))
+
+    def _first_set(self, ti: int) -> Event:
+        return next(e for e in self.events if e.kind == "set" and e.tasks[0] == ti)
+
+    def windows(self) -> list[tuple[float, float]]:
+        return [(e.at, e.end if self.continuous else e.at) for e in self.events]
+
+
+def constant(value) -> Reference:
+    return Reference.constant(np.asarray(value, dtype=float))
