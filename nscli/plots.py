@@ -24,11 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .recording.data import Level, RunData
+from .recording.data import Level, RunData, flatten
 
 METHOD_COLORS = {"continuous": "#1f5fbf", "discontinuous": "#d6452a", "dls": "#2a9d4b"}
 FALLBACK = ["#7b3fa0", "#c98a00", "#00838f", "#6d4c41", "#ad1457"]
+MARKERS = ("o", "s", "^", "D", "v")
 FORMATS = ("png", "svg")
+LOG_DECADES = 1e-14  # log-scale panels show at most 14 decades below the largest value
 DPI = 150
 
 
@@ -56,7 +58,7 @@ def _save(fig, out_dir: Path, stem: str) -> list[Path]:
 def run_labels(runs: list[RunData]) -> list[str]:
     """The method of each run; its folder's parent too where methods repeat."""
     ms = [r.method for r in runs]
-    return [m if ms.count(m) == 1 else f"{m} ({_where(r)})" for m, r in zip(ms, runs)]
+    return [m if ms.count(m) == 1 else f"{m} ({_where(r)})" for m, r in zip(ms, runs, strict=False)]
 
 
 def _where(r: RunData) -> str:
@@ -99,7 +101,7 @@ def _spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
-    return [(float(t[s]), float(t[e]) + dt) for s, e in zip(starts, ends)]
+    return [(float(t[s]), float(t[e]) + dt) for s, e in zip(starts, ends, strict=False)]
 
 
 def _shade_note(runs: list[RunData]) -> str:
@@ -121,7 +123,7 @@ def fig_activation(runs: list[RunData]):
     fig = _figure(5.2 * len(cons), 4.0)
     axes = fig.subplots(1, len(cons), squeeze=False)[0]
     labels, colors = run_labels(runs), run_colors(runs)
-    for ax, lv in zip(axes, cons):
+    for ax, lv in zip(axes, cons, strict=False):
         act = lv.activation
         w = abs(act.width)
         zs = np.concatenate([r.z[:, lv.index] for r in runs])
@@ -135,12 +137,12 @@ def fig_activation(runs: list[RunData]):
         a = np.array([act.value(float(z)) for z in grid])
         ax.plot(grid, a, color="k", lw=2.0, label=f"a(z), {act.shape}, N'_max = {act.n_max:.3g}")
         ax.plot(grid, 1.0 - a, color="k", lw=1.2, ls="--", label="N_des(z) = 1 - a(z)")
-        for r, lab, c in zip(runs, labels, colors):
+        for k, (r, lab, c) in enumerate(zip(runs, labels, colors, strict=False)):
             z, g = r.z[:, lv.index], r.gate[:, lv.index]
             ok = np.isfinite(z) & (z >= lo) & (z <= hi)
-            step = max(1, int(ok.sum() // 1500))
-            ax.plot(z[ok][::step], g[ok][::step], ls="none", marker=".", ms=4, color=c, alpha=0.6,
-                    label=f"{lab}: recorded a")
+            step = max(1, int(ok.sum() // 400))
+            ax.plot(z[ok][::step], g[ok][::step], ls="none", marker=MARKERS[k % len(MARKERS)], ms=4 + 1.5 * k,
+                    mfc="none", mew=1.0, color=c, alpha=0.75, label=f"{lab}: recorded a")
         ax.axvline(act.start, color="0.45", lw=0.9, ls=":", label=f"start z = {act.start:.3g} (a = 0)")
         ax.axvline(act.full, color="0.45", lw=0.9, ls="-.", label=f"full z = {act.full:.3g} (a = 1)")
         ax.set_xlim(lo, hi)
@@ -159,9 +161,9 @@ def fig_torques(runs: list[RunData]):
     """Commanded torque per joint over time, one panel per run (2012, Fig. 7)."""
     fig = _figure(9.0, 1.0 + 2.4 * len(runs))
     axes = fig.subplots(len(runs), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
-    for ax, r, lab in zip(axes, runs, run_labels(runs)):
+    for ax, r, lab in zip(axes, runs, run_labels(runs), strict=False):
         _shade_activation(ax, r)
-        for k, (j, c) in enumerate(zip(r.joints, _joint_colors(len(r.joints)))):
+        for k, (j, c) in enumerate(zip(r.joints, _joint_colors(len(r.joints)), strict=False)):
             ax.plot(r.t, r.tau[:, k], color=c, lw=1.2, label=j)
         jump = (r.doc or {}).get("metrics", {}).get("torque_jump_max")
         note = f"max |Δτ| per step = {jump:.3g} {r.torque_unit}" if isinstance(jump, (int, float)) else ""
@@ -191,13 +193,18 @@ def fig_leak(runs: list[RunData]):
     fig = _figure(11.0, 1.0 + 2.5 * len(levels))
     axes = fig.subplots(len(levels), 2, sharex=True, squeeze=False)
     labels, colors = run_labels(runs), run_colors(runs)
-    for row, lv in zip(axes, levels):
-        for r, lab, c in zip(runs, labels, colors):
+    for row, lv in zip(axes, levels, strict=False):
+        for r, lab, c in zip(runs, labels, colors, strict=False):
             row[0].plot(r.t, r.leak_force[:, lv.index], color=c, lw=1.2, label=lab)
             row[1].plot(r.t, r.leak_acc[:, lv.index], color=c, lw=1.2, label=lab)
-        if len(runs) == 1:
-            _shade_activation(row[0], runs[0])
-            _shade_activation(row[1], runs[0])
+        if lv.constraint:  # the level's own activation, on a twin axis
+            for ax in row:
+                tw = ax.twinx()
+                for r, c in zip(runs, colors, strict=False):
+                    tw.plot(r.t, r.gate[:, lv.index], color=c, lw=0.9, ls=":", alpha=0.8)
+                tw.set_ylim(-0.05, 1.6)
+                tw.set_ylabel(f"activation a of {lv.name} (dotted) [-]", fontsize=8, color="0.35")
+                tw.tick_params(labelsize=7, colors="0.35")
         fu = lv.force_unit if lv.force_unit and lv.force_unit != "-" else "force units of z"
         xu = lv.unit if lv.unit and lv.unit != "-" else "units of z"
         row[0].set_ylabel(f"{lv.label}\n|J⁺ᵀ Σ_(l>{lv.index + 1}) τ_l| [{fu}]")
@@ -209,38 +216,51 @@ def fig_leak(runs: list[RunData]):
     axes[0, 1].set_title("acceleration it causes on the level (priority leak)", fontsize=10)
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
-    fig.suptitle(_title(runs, "what the lower levels do to the higher ones" + (_shade_note(runs) if len(runs) == 1 else "")))
+    fig.suptitle(_title(runs, "what the lower levels do to the higher ones"))
     return fig
 
 
-def _per_regular(runs: list[RunData], what: str, ylabel: str, values, title: str, unit_of):
+def _per_regular(runs: list[RunData], ylabel: str, values, title: str, unit_of):
+    """One row per regular level: linear scale (as in the papers) beside log scale (convergence)."""
     first = runs[0]
     levels = first.regular
     if not levels:
         return None
-    fig = _figure(9.0, 1.0 + 2.2 * len(levels))
-    axes = fig.subplots(len(levels), 1, sharex=True, squeeze=False)[:, 0]
+    fig = _figure(12.0, 1.2 + 2.2 * len(levels))
+    axes = fig.subplots(len(levels), 2, sharex=True, squeeze=False)
     labels, colors = run_labels(runs), run_colors(runs)
-    for ax, lv in zip(axes, levels):
-        for r, lab, c in zip(runs, labels, colors):
-            ax.plot(r.t, values(r)[:, lv.index], color=c, lw=1.3, label=lab)
-        ax.set_ylabel(f"{lv.label}\n{ylabel} [{unit_of(lv)}]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
-    axes[-1].set_xlabel("time t [s]")
+    for row, lv in zip(axes, levels, strict=False):
+        top = 0.0
+        for r, lab, c in zip(runs, labels, colors, strict=False):
+            y = values(r)[:, lv.index]
+            row[0].plot(r.t, y, color=c, lw=1.3, label=lab)
+            pos = np.where(y > 0, y, np.nan)
+            if np.isfinite(pos).any():
+                row[1].semilogy(r.t, pos, color=c, lw=1.1, label=lab)
+                top = max(top, float(np.nanmax(pos)))
+        if top > 0:
+            row[1].set_ylim(bottom=max(row[1].get_ylim()[0], top * LOG_DECADES), top=top * 3)
+        row[0].set_ylabel(f"{lv.label}\n{ylabel} [{unit_of(lv)}]")
+        for ax in row:
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, loc="best")
+    axes[0, 0].set_title("linear scale", fontsize=10)
+    axes[0, 1].set_title("log scale (at most 14 decades)", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
     fig.suptitle(_title(runs, title))
     return fig
 
 
 def fig_errors(runs: list[RunData]):
     """Task error per regular level (2013, Fig. 3 / 6)."""
-    return _per_regular(runs, "error", "‖x - x_d‖", lambda r: r.error, "task errors per level (cf. 2013 Fig. 3, 6)",
+    return _per_regular(runs, "‖x - x_d‖", lambda r: r.error, "task errors per level (cf. 2013 Fig. 3, 6)",
                         lambda lv: lv.unit)
 
 
 def fig_energies(runs: list[RunData]):
     """S_i = T_i + V_i per regular level (2013, Fig. 7)."""
-    return _per_regular(runs, "energy", "S_i = T_i + V_i", lambda r: r.energy,
+    return _per_regular(runs, "S_i = T_i + V_i", lambda r: r.energy,
                         "level energies (cf. 2013 Fig. 7, eq. (26), (28))", lambda lv: "J")
 
 
@@ -283,17 +303,15 @@ def _comparison_bars(first: RunData) -> list[tuple[str, str, str]]:
 
 def fig_comparison(runs: list[RunData]):
     """Commanded torques per method (stacked) beside bars of the headline metrics."""
-    from .cli.report import flatten
-
     first = runs[0]
     bars = _comparison_bars(first)
     fig = _figure(14.0, max(1.2 + 2.3 * len(runs), 1.0 + 1.6 * len(bars)))
     left, right = fig.subfigures(1, 2, width_ratios=[2.2, 1.0])
     tax = left.subplots(len(runs), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
     labels, colors = run_labels(runs), run_colors(runs)
-    for ax, r, lab in zip(tax, runs, labels):
+    for ax, r, lab in zip(tax, runs, labels, strict=False):
         _shade_activation(ax, r)
-        for k, (j, c) in enumerate(zip(r.joints, _joint_colors(len(r.joints)))):
+        for k, (j, c) in enumerate(zip(r.joints, _joint_colors(len(r.joints)), strict=False)):
             ax.plot(r.t, r.tau[:, k], color=c, lw=1.1, label=j)
         ax.set_title(lab, fontsize=10, loc="left")
         ax.set_ylabel(f"τ [{r.torque_unit}]")
@@ -308,7 +326,7 @@ def fig_comparison(runs: list[RunData]):
         f = flatten(doc.get("metrics", {}))
         f.update({f"timing.{k}": v for k, v in doc.get("timing", {}).items()})
         flat.append(f)
-    for ax, (key, label, unit) in zip(bax, bars):
+    for ax, (key, label, unit) in zip(bax, bars, strict=False):
         vals = [f.get(key) for f in flat]
         y = np.arange(len(runs))
         v = np.array([float(x) if isinstance(x, (int, float)) and x is not None else np.nan for x in vals])
@@ -316,7 +334,7 @@ def fig_comparison(runs: list[RunData]):
         ax.set_yticks(y, labels, fontsize=8)
         ax.invert_yaxis()
         top = np.nanmax(v) if np.isfinite(v).any() else 1.0
-        for yy, x in zip(y, v):
+        for yy, x in zip(y, v, strict=False):
             ax.text((0.0 if not np.isfinite(x) else x) + 0.01 * (top or 1.0), yy,
                     "n/a" if not np.isfinite(x) else f"{x:.3g}", va="center", fontsize=8)
         ax.set_xlim(0, 1.25 * (top if top and np.isfinite(top) and top > 0 else 1.0))

@@ -14,10 +14,9 @@ from ..errors import NscliError
 from ..recording import COMPARE_RERUN_FILE, MCAP_FILE, RERUN_FILE
 
 HOW = """\
-Open it on a machine with a display:
+Open it where there is a display (copy the file there, or forward the port of --web-viewer):
   rerun {p}                 # native viewer (pip install rerun-sdk=={v})
-  rerun --web-viewer {p}    # the same viewer in a browser
-or drop the file into the web viewer at https://rerun.io/viewer (version {v}).{mcap}"""
+  rerun --web-viewer {p}    # the same viewer, served to a browser{mcap}"""
 MCAP_HOW = "\nMCAP logs also open in Foxglove (https://app.foxglove.dev, 'Open local file')."
 
 

@@ -73,7 +73,9 @@ class RunData:
     leak_acc: np.ndarray  # (N, r)
     leak_force: np.ndarray  # (N, r)
     step_us: np.ndarray  # (N,)
-    points: np.ndarray | None = None  # (N, r, 2, 3) nearest points of distance constraints
+    points: np.ndarray | None = None  # (N, r, 2, 3) nearest points [robot, other] of distance constraints
+    distance: np.ndarray | None = None  # (N, r) true minimum distance of distance constraints (nan otherwise)
+    saturated: np.ndarray | None = None  # (N,) the applied torque was clipped at an effort limit
     doc: dict | None = None  # metrics.json when known
     wall_s: float | None = None
 
@@ -95,6 +97,13 @@ class RunData:
     @property
     def regular(self) -> list[Level]:
         return [lv for lv in self.levels if not lv.constraint]
+
+    def distances(self) -> dict[int, np.ndarray]:
+        """Level index -> (N,) true minimum distance, for levels with any finite value."""
+        d = self.distance
+        if d is None or np.ndim(d) != 2 or np.shape(d)[1] != len(self.levels):
+            return {}
+        return {i: d[:, i] for i in range(d.shape[1]) if np.isfinite(d[:, i]).any()}
 
     def nearest_points(self) -> dict[int, np.ndarray]:
         """Level index -> (N, 2, 3) nearest points, for levels with any finite data."""
@@ -120,7 +129,8 @@ class RunData:
             tau_mu=s.tau_mu if sc.controller.coriolis_compensation else None,
             tau_levels=s.tau_levels, tau_raw=s.tau_raw, error=s.error, potential=s.potential, kinetic=s.kinetic,
             gate=s.gate, act_min=s.act_min, z=s.z, leak_acc=s.leak_acc, leak_force=s.leak_force,
-            step_us=s.step_ns / 1e3, points=getattr(s, "points", None), doc=doc, wall_s=res.wall_s,
+            step_us=s.step_ns / 1e3, points=getattr(s, "points", None), distance=getattr(s, "distance", None),
+            saturated=getattr(s, "saturated", None), doc=doc, wall_s=res.wall_s,
         )
 
     @classmethod
@@ -158,6 +168,10 @@ class RunData:
             tl[:, i] = cols(f"tau_level.{tn}.{{}}", joints)
             tr[:, i] = cols(f"tau_unprojected.{tn}.{{}}", joints)
         has_mu = any(f"tau_mu.{j}" in df for j in joints)
+        points = np.full((N, r, 2, 3), np.nan)
+        for i, tn in enumerate(tasks):
+            for w, side in enumerate(("robot", "other")):
+                points[:, i, w] = cols(f"nearest.{tn}.{side}.{{}}", ["x", "y", "z"], np.nan)
         return cls(
             scenario=sc, name=doc.get("scenario", sc.name), method=doc.get("method", sc.method), joints=joints,
             joint_units=joint_units(sc.robot), levels=levels_of(sc),
@@ -169,8 +183,20 @@ class RunData:
             act_min=cols("activation_min.{}", tasks, 1.0), z=cols("z.{}", tasks, np.nan),
             leak_acc=cols("leak.{}", tasks), leak_force=cols("leak_force.{}", tasks),
             step_us=df["step_time_us"].to_numpy(dtype=float) if "step_time_us" in df else np.zeros(N),
-            doc=doc,
+            points=points, distance=cols("distance.{}", tasks, np.nan),
+            saturated=df["saturated"].to_numpy(dtype=bool) if "saturated" in df else None, doc=doc,
         )
+
+
+def flatten(d: dict, prefix: str = "") -> dict[str, Any]:
+    """{"levels": {"tcp": {"error_final": 1}}} -> {"levels.tcp.error_final": 1}."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 def rebuild_scenario(doc: dict, where: Path | None = None):

@@ -8,11 +8,13 @@ topic                  schema                      one message
 ``/joint_states``      ``foxglove.JointStates``    per step: q, q', commanded torque per joint
 ``/tf``                ``foxglove.FrameTransforms`` per step: world -> every link (Pinocchio FK)
 ``/torques``           ``nscli.Torques``           per step: commanded, gravity, tau_mu, and
-                                                   the projected / unprojected torque per level
+                                                   the projected / unprojected torque per
+                                                   level; saturated (0/1)
 ``/levels``            ``nscli.Levels``            per step, per level: error, leak, leak_force,
                                                    potential, kinetic, energy, activation_min
 ``/activations``       ``nscli.Activations``       per step, per constraint: a, N_des, z (and
-                                                   the nearest points of distance constraints)
+                                                   distance and nearest points of distance
+                                                   constraints)
 ``/metrics``           ``nscli.Metrics``           once, at the last step: metrics and timing
 ``/scenario``          ``nscli.Scenario``          once, at t = 0: the resolved scenario
 =====================  ==========================  ==========================================
@@ -124,7 +126,7 @@ def messages(node: Any, N: int) -> list[bytes]:
         ints = [cols[k].kind == "integer" for k in keep]
         for i in np.flatnonzero(bad).tolist():
             vals = tuple("null" if not np.isfinite(x) else (str(int(x)) if isint else NUMBER_FORMAT % x)
-                         for x, isint in zip(rows[i], ints))
+                         for x, isint in zip(rows[i], ints, strict=False))
             out[i] = (t_slow % vals).encode()
     return out
 
@@ -188,6 +190,8 @@ def channels(run: RunData) -> dict[str, tuple[str, dict, list[bytes]]]:
     tq: dict[str, Any] = {"t": _Col(run.t), "commanded": per_joint(run.tau), "gravity": per_joint(run.gravity)}
     if run.tau_mu is not None:
         tq["tau_mu"] = per_joint(run.tau_mu)
+    if run.saturated is not None:
+        tq["saturated"] = _Col(np.asarray(run.saturated, dtype=float), "integer")
     tq["levels"] = {lv.name: {"projected": per_joint(run.tau_levels[:, lv.index]),
                               "unprojected": per_joint(run.tau_raw[:, lv.index])} for lv in run.levels}
     out["/torques"] = ("nscli.Torques", _titled("nscli.Torques", tq), messages(tq, N))
@@ -202,11 +206,14 @@ def channels(run: RunData) -> dict[str, tuple[str, dict, list[bytes]]]:
 
     if run.constraints:
         near = run.nearest_points()
+        dist = run.distances()
         cons: dict[str, Any] = {}
         for lv in run.constraints:
             i = lv.index
             c: dict[str, Any] = {"level": i + 1, "activation": _Col(run.gate[:, i]), "n_des": _Col(1.0 - run.gate[:, i]),
                                  "z": _Col(run.z[:, i])}
+            if i in dist:
+                c["distance"] = _Col(dist[i])
             if i in near:
                 p = near[i]
                 c["nearest"] = {side: {a: _Col(p[:, s, k]) for k, a in enumerate("xyz")}

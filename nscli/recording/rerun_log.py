@@ -4,16 +4,21 @@ Written after the loop from :class:`~nscli.recording.data.RunData`, with one
 ``send_columns`` call per signal (never a per-step ``log``). Entity tree, one subtree per
 method ``m`` (a single run is a tree of one)::
 
-    /m/<robot>/...              URDF visuals (rerun's URDF importer, frame prefix "m/")
-    /m/joints/<joint>           Transform3D per movable URDF joint over sim_time (from q)
+    /m/<robot>/...              URDF geometry (rerun's URDF importer, frames "m/<link>";
+                                the collision geometry is hidden in the default view)
+    /m/tf_root                  attaches the URDF root frame to the entity /m
+    /m/joints/<joint>           Transform3D per URDF joint: fixed joints static, movable
+                                joints over sim_time from the recorded q
     /m/world/obstacles/<name>   obstacles (fixed: static; moving: Transform3D over time)
     /m/world/nearest/<task>     nearest-point segment per distance constraint, coloured
                                 by its activation (green 0 -> red 1)
-    /m/world/target/<task>      the reference point of Cartesian position tasks
+    /m/world/target/<task>      the reference point of Cartesian position tasks (every 10 ms)
     /m/tau/cmd, /m/tau/gravity, /m/tau/mu     commanded torque etc., one scalar per joint
     /m/tau_level/<task>         projected torque of the level, one scalar per joint
     /m/activation/<task>, /m/n_des/<task>, /m/z/<task>   constraints
     /m/error/<task>, /m/leak/<task>, /m/leak_force/<task>, /m/energy/<task>
+    /m/distance/<task>          true minimum distance of distance constraints
+    /m/tau/saturated            1 where the applied torque was clipped at an effort limit
     /m/q, /m/qd, /m/step_time_us
     /m/summary                  the metrics as a text document
 
@@ -25,16 +30,18 @@ method and overlays the methods in every panel.
 from __future__ import annotations
 
 import colorsys
+import functools
 import os
 from pathlib import Path
 
 import numpy as np
 
-from .data import RunData, obstacles_of
+from .data import RunData, flatten, obstacles_of
 
 TIMELINE = "sim_time"
 METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
 MOVABLE = ("revolute", "continuous", "prismatic")
+TARGET_PERIOD = 0.01  # [s] sampling of the reference-point markers (the time series keep every step)
 
 
 def _rgb(h: float, light: float = 0.5, sat: float = 0.75) -> list[int]:
@@ -65,6 +72,7 @@ def activation_colors(a: np.ndarray) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=1)
 def _package_path() -> str | None:
     try:
         from ..robot import erd_share_dir
@@ -123,10 +131,13 @@ class _Writer:
         col = {j: q[:, k] for k, j in enumerate(self.run.joints)}
         locked = robot.spec.locked_joints
         joints = tree.joints()
+        if len(q) == 0:  # diverged before the first step: the initial posture
+            col = {j: np.array([v]) for j, v in zip(self.run.joints, self.run.scenario.q0, strict=False)}
         for joint in joints:
             path = f"/{m}/joints/{_part(joint.name)}"
-            if joint.joint_type not in MOVABLE:
-                rec.log(path, joint.compute_transform(0.0, clamp=False), static=True)
+            if joint.joint_type not in MOVABLE or len(q) == 0:
+                value = float(_joint_values(joint, col, locked, joints, 1)[0]) if joint.joint_type in MOVABLE else 0.0
+                rec.log(path, joint.compute_transform(value, clamp=False), static=True)
                 continue
             values = _joint_values(joint, col, locked, joints, len(q))
             rec.send_columns(path, indexes=self.times,
@@ -157,19 +168,22 @@ class _Writer:
 
         model = run.scenario.robot.model
         data = model.createData()
-        N = len(run.t)
+        dt = float(run.t[1] - run.t[0]) if len(run.t) > 1 else 1.0
+        ks = np.arange(0, len(run.t), max(1, int(round(TARGET_PERIOD / dt))))  # a marker needs no 1 kHz
+        N = len(ks)
         pos = {i: np.zeros((N, 3)) for i, _ in tasks}
-        for k in range(N):
+        for row, k in enumerate(ks.tolist()):
             pin.framesForwardKinematics(model, data, run.q[k])
             for i, t in tasks:
                 p = data.oMf[t.frame_id].translation.copy()
-                ref = t.reference(run.t[k])[0]
+                ref = t.reference(float(run.t[k]))[0]
                 p[t.lin] = ref[: len(t.lin)]
-                pos[i][k] = p
+                pos[i][row] = p
+        times = [rr.TimeColumn(TIMELINE, duration=run.t[ks])]
         for i, t in tasks:
             color = _palette(len(run.levels), self.index, self.m)[i]
             path = f"/{self.m}/world/target/{_part(t.name)}"
-            self.rec.send_columns(path, indexes=self.times,
+            self.rec.send_columns(path, indexes=times,
                                   columns=rr.Points3D.columns(positions=pos[i]).partition(np.ones(N, dtype=np.int32)))
             self.rec.log(path, rr.Points3D.from_fields(radii=0.015, colors=[color]), static=True)
 
@@ -192,12 +206,18 @@ class _Writer:
                 self.level_scalar("activation", run.gate[:, i], lv)
                 self.level_scalar("n_des", 1.0 - run.gate[:, i], lv)
                 self.level_scalar("z", run.z[:, i], lv)
+        for i, d in run.distances().items():
+            self.level_scalar("distance", d, run.levels[i])
+        if run.saturated is not None:
+            self.scalars(f"/{m}/tau/saturated", np.asarray(run.saturated, dtype=float), ["clipped at effort limit"])
         self.scalars(f"/{m}/q", run.q, run.joints)
         self.scalars(f"/{m}/qd", run.v, run.joints)
         self.scalars(f"/{m}/step_time_us", run.step_us, ["controller step"])
-        if run.doc is not None:
-            self.rec.log(f"/{m}/summary", self.rr.TextDocument(_summary_markdown(run), media_type="text/markdown"),
-                         static=True)
+
+    def summary(self) -> None:
+        if self.run.doc is not None:
+            self.rec.log(f"/{self.m}/summary", self.rr.TextDocument(_summary_markdown(self.run),
+                                                                    media_type="text/markdown"), static=True)
 
 
 def _part(name: str) -> str:
@@ -205,6 +225,16 @@ def _part(name: str) -> str:
     import rerun as rr
 
     return rr.escape_entity_path_part(str(name))
+
+
+def _robot_name(run: RunData) -> str:
+    """The robot name of the URDF: the importer's entity below /m."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        return ET.parse(run.scenario.robot.spec.urdf).getroot().get("name") or "robot"
+    except (OSError, ET.ParseError):
+        return "robot"
 
 
 def _joint_values(joint, col: dict, locked: dict, joints: list, N: int) -> np.ndarray:
@@ -271,14 +301,22 @@ def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
     rec.send_columns(path, indexes=times, columns=rr.Transform3D.columns(translation=P, quaternion=Q))
 
 
-def _summary_markdown(run: RunData) -> str:
-    from ..cli.report import flatten, fmt
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
 
+
+def _summary_markdown(run: RunData) -> str:
     doc = run.doc or {}
     lines = [f"# {run.name} - {run.method}", "", str(doc.get("resolved_scenario", {}).get("description", "")).strip(),
              "", "| metric | value |", "|---|---|"]
     for k, v in flatten(doc.get("metrics", {})).items():
-        lines.append(f"| {k} | {fmt(v)} |")
+        lines.append(f"| {k} | {_fmt(v)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -305,6 +343,8 @@ def blueprint(runs: list[RunData]):
                            per_method("activation/**") + per_method("n_des/**")))
         units = sorted({lv.unit for lv in con})
         overview.append(ts(f"activation variable z [{' | '.join(units)}]", per_method("z/**")))
+        if first.distances():
+            overview.append(ts("distance (true minimum) [m]", per_method("distance/**")))
     reg_units = sorted({lv.unit for lv in first.regular})
     overview.append(ts(f"task error |x - x_d| [{' | '.join(reg_units)}] (constraints: z past start)",
                        per_method("error/**")))
@@ -318,8 +358,13 @@ def blueprint(runs: list[RunData]):
     joints = [ts("joint positions q [rad | m]", per_method("q")), ts("joint velocities q' [rad/s | m/s]", per_method("qd")),
               ts("leak force |J_i^+T sum_{l>i} tau_l| [N | Nm]", per_method("leak_force/**")),
               ts("controller step [us]", per_method("step_time_us"))]
+    if first.saturated is not None:
+        joints.append(ts("torque clipped at an effort limit [0/1]", per_method("tau/saturated")))
+    robot = _part(_robot_name(first))
+    # the URDF's collision geometry is logged too, hidden by default (nscli's own collision bodies may differ)
     views3d = [rrb.Spatial3DView(name=f"{m}: robot", origin=f"/{m}",
-                                 contents=["$origin/**", f"- /{m}/summary"]) for m in ms]
+                                 contents=["$origin/**", f"- /{m}/summary", f"- /{m}/{robot}/collision_geometries/**"])
+               for m in ms]
     left = views3d[0] if len(views3d) == 1 else rrb.Vertical(*views3d)
     docs = [rrb.TextDocumentView(name=f"{m}: metrics", origin=f"/{m}/summary") for m in ms]
     right = rrb.Tabs(
@@ -357,8 +402,10 @@ def write_rrd(runs: list[RunData], path: Path, recording_id: str | None = None) 
             w = _Writer(rr, rec, run, k if compare else None)
             rec.log(f"/{run.method}", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
             w.robot()
-            w.world()
-            w.series()
+            w.summary()
+            if len(run.t):
+                w.world()
+                w.series()
         rec.flush()
         rec.disconnect()
         os.replace(tmp, path)
