@@ -65,6 +65,18 @@ def _directions(Jhat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return S, Vt.T
 
 
+def _pinv_t_times(J: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """J^{+T} x = (J J^T)^-1 J x for full row rank J (least squares where it is not)."""
+    A = J @ J.T
+    b = J @ x
+    if A.shape[0] == 1:
+        return b / A[0, 0] if A[0, 0] > 1e-300 else np.zeros(1)
+    try:
+        return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
 class Hierarchy:
     """A prioritized stack of tasks (one task per level) under a projector method."""
 
@@ -98,12 +110,13 @@ class Hierarchy:
             task, ev = self.tasks[i], evals[i]
             Jt = ev.J if Linv is None else ev.J @ Linv.T
             gate = self.projector.gate(task, ev)
+            if e == last:  # nothing below: its directions lock nothing, no decomposition needed
+                yield e, i, p, B, Jt, gate, np.full(ev.J.shape[0], gate)
+                break
             sigma, V = _directions(Jt @ B)
             a = self.projector.direction_activation(sigma) * gate
             a[sigma == 0.0] = 0.0
             yield e, i, p, B, Jt, gate, a
-            if e == last:
-                break
             c = 1.0 - np.sqrt(np.clip(1.0 - p * a, 0.0, 1.0))
             if np.any(c):
                 B = B - ((B @ V) * c) @ V.T
@@ -146,7 +159,7 @@ class Hierarchy:
             J = evals[i].J
             bt, bq = below_t[e + 1], below[e + 1]
             leak_acc[i] = float(np.linalg.norm(Jts[i] @ bt if L is not None else J @ state.minv_times(bq)))
-            leak_force[i] = float(np.linalg.norm(np.linalg.lstsq(J @ J.T, J @ bq, rcond=None)[0]))
+            leak_force[i] = float(np.linalg.norm(_pinv_t_times(J, bq)))
         return LevelsOut(tau, raw, gate, act_min, leak_acc, leak_force)
 
     def projectors(self, state: State, evals: list[TaskEval], stack=None) -> list[np.ndarray]:

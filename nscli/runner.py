@@ -28,6 +28,9 @@ from .state import State
 from .tasks.base import Compliance
 
 FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu)
+#: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
+PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
+DISTANCE_KINDS = ("collision", "self_collision")
 
 
 @dataclass
@@ -54,6 +57,7 @@ class Series:
     points: np.ndarray  # (N, r, 2, 3) nearest points [robot, other] of distance constraints (nan otherwise)
     saturated: np.ndarray  # (N,) bool: the applied torque was clipped at an effort limit
     distance: np.ndarray  # (N, r) true minimum distance of distance constraints (nan otherwise)
+    phase_ns: np.ndarray  # (N, len(PHASES)) wall time per phase of the step [ns]
 
     def truncate(self, k: int) -> Series:
         return Series(**{name: getattr(self, name)[:k] for name in self.__dataclass_fields__})
@@ -78,6 +82,7 @@ def _alloc(N: int, n: int, r: int) -> Series:
         gate=z((N, r)), act_min=z((N, r)), z=z((N, r)), leak_acc=z((N, r)), leak_force=z((N, r)),
         step_ns=np.zeros(N, dtype=np.int64), points=np.full((N, r, 2, 3), np.nan),
         saturated=np.zeros(N, dtype=bool), distance=np.full((N, r), np.nan),
+        phase_ns=np.zeros((N, len(PHASES)), dtype=np.int64),
     )
 
 
@@ -128,8 +133,12 @@ def simulate(sc: Scenario) -> RunResult:
     wall0 = time.perf_counter()
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
         k = 0
+        tasks = sc.tasks
+        is_dist = [t.kind in DISTANCE_KINDS for t in tasks]
+        ph = ser.phase_ns
         for k in range(N):
             t = k * dt
+            c0 = perf()
             q, v = plant.read()
             reason = _diverged(q, v, vmax)
             if reason:
@@ -141,11 +150,22 @@ def simulate(sc: Scenario) -> RunResult:
             if sched is not None:
                 sched.apply_parameters(t)
                 stack = sched.stack(t)
-            evals = ctl.hierarchy.evaluate(state)
+            c1 = perf()
+            evals = []
+            dist_ns = 0
+            for i, task in enumerate(tasks):
+                if is_dist[i]:
+                    d0 = perf()
+                    evals.append(task.evaluate(state))
+                    dist_ns += perf() - d0
+                else:
+                    evals.append(task.evaluate(state))
+            c2 = perf()
             out = ctl.hierarchy.compute(state, evals, stack)
             tau = out.tau.sum(axis=0)
             if gcomp:
                 tau = tau + state.g
+            c3 = perf()
             dec = None
             if ctl.comp:
                 try:
@@ -157,7 +177,8 @@ def simulate(sc: Scenario) -> RunResult:
                 tmu = ctl.tau_mu(state, dec)
                 tau = tau + tmu
                 ser.tau_mu[k] = tmu
-            ser.step_ns[k] = perf() - t0  # controller compute; energies below are diagnostics
+            c4 = perf()
+            ser.step_ns[k] = c4 - t0  # controller compute; energies below are diagnostics
             if dec is None and ctl.energies:
                 try:
                     dec = ctl._decomposition(state)
@@ -186,12 +207,15 @@ def simulate(sc: Scenario) -> RunResult:
                     ser.distance[k, i] = ev.distance
             if dec is not None:
                 ser.kinetic[k, regular] = compensation.kinetic_energies(dec, v)
+            c5 = perf()
             if effort is not None:
                 applied = np.clip(tau, -effort, effort)
                 ser.saturated[k] = bool(np.any(applied != tau))
                 plant.step(applied)
             else:
                 plant.step(tau)
+            c6 = perf()
+            ph[k] = (t0 - c0, c1 - t0, c2 - c1 - dist_ns, dist_ns, c3 - c2, c4 - c3, c5 - c4, c6 - c5)
         else:
             k = N
     result.wall_s = time.perf_counter() - wall0

@@ -47,6 +47,7 @@ class State:
         self.q = np.zeros(self.n)
         self.v = np.zeros(self.n)
         self._jac: dict[int, np.ndarray] = {}
+        self._full_M: bool | None = None
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, kinematics_only: bool = False) -> None:
         """Recompute everything at (t, q, v); ``kinematics_only``: Jacobians and M only."""
@@ -57,7 +58,9 @@ class State:
         pin.computeJointJacobians(m, d, q)  # also forward kinematics
         pin.updateFramePlacements(m, d)
         M = pin.crba(m, d, q)
-        self.M = np.triu(M) + np.triu(M, 1).T  # symmetric whatever the binding fills
+        if self._full_M is None:  # does this binding fill the lower triangle? (Pinocchio 4 does)
+            self._full_M = bool(np.array_equal(M, M.T))
+        self.M = M if self._full_M else np.triu(M) + np.triu(M, 1).T
         self._jac.clear()
         if kinematics_only:
             return

@@ -14,6 +14,7 @@ import click
 from .. import __version__
 from ..errors import NscliError
 from .check import check_cmd
+from .bench import bench_cmd
 from .compare import compare_cmd
 from .listing import list_cmd
 from .plot import plot_cmd
@@ -51,6 +52,7 @@ for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd, plot_cmd, view_cmd):
     main.add_command(cmd)
 main.add_command(sweep_cmd)
 main.add_command(check_cmd)
+main.add_command(bench_cmd)
 
 
 def entry() -> None:  # pragma: no cover - console script

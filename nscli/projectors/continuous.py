@@ -29,6 +29,5 @@ class Continuous(Projector):
 
     def direction_activation(self, sigma: np.ndarray) -> np.ndarray:
         act = self.sigma_activation
-        if sigma.size == 1:
-            return np.array([act.value(float(sigma[0]))])
-        return np.array([act.value(float(s)) for s in sigma])
+        s = np.clip((sigma - act.start) / act.width, 0.0, 1.0)
+        return s if act.shape == "linear" else s * s * (3.0 - 2.0 * s)  # = Activation.value, vectorized

@@ -21,11 +21,16 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..geometry import FclObject, Hit, capsules_box_batch, pair_distance
+from ..geometry import FclObject, capsules_box_batch, pair_distance
 from ..robot import Body
 from ..state import State
 from ..world import Obstacle
 from .base import TaskEval, UnilateralConstraint
+
+
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~10x more for one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -88,29 +93,48 @@ class _DistanceConstraint(UnilateralConstraint):
         return self._eval_hits(state, hits)
 
     def _eval_hits(self, state: State, hits) -> TaskEval:
-        dmin = min(h[0].d for h in hits)
-        hits = [h for h in hits if h[0].d <= dmin + 20.0 * self.kappa]
-        if self.kappa > 0.0 and len(hits) > 1:
-            w = np.exp(-(np.array([h[0].d for h in hits]) - dmin) / self.kappa)
+        """Soft minimum of a list of (Hit, body a, joint of b or None, velocity of b)."""
+        zero = np.zeros(3)
+        return self._eval_arrays(
+            state,
+            np.array([h[0].d for h in hits]), np.array([h[0].pa for h in hits]), np.array([h[0].pb for h in hits]),
+            np.array([h[0].n for h in hits]), [h[1].joint for h in hits], [h[2] for h in hits],
+            np.array([h[3] if h[3] is not None else zero for h in hits]))
+
+    def _eval_arrays(self, state: State, d, pa, pb, n, ja, jb, vb) -> TaskEval:
+        """The soft minimum (class doc) of k candidate pairs given as arrays."""
+        k0 = int(np.argmin(d))
+        dmin = float(d[k0])
+        if self.kappa > 0.0 and len(d) > 1:
+            sel = np.nonzero(d <= dmin + 20.0 * self.kappa)[0]
+            w = np.exp(-(d[sel] - dmin) / self.kappa)
             S = float(w.sum())
-            z = dmin - self.kappa * np.log(S)
+            z = dmin - self.kappa * float(np.log(S))
             w /= S
         else:
-            hits = [min(hits, key=lambda h: h[0].d)]
+            sel = np.array([k0])
             w = np.ones(1)
             z = dmin
+        # sum_i w_i n_i^T (J_pa,i - J_pb,i), one joint Jacobian per carrying joint:
+        # n^T J_p = n^T J_v - (n x (p - o))^T J_w  for a point p on a joint with origin o
+        lin: dict[int, np.ndarray] = {}
+        ang: dict[int, np.ndarray] = {}
+        oMi = state.data.oMi
+        for wp, i in zip(w, sel):
+            for joint, point, sign in ((ja[i], pa[i], 1.0), (jb[i], pb[i], -1.0)):
+                if joint is None:
+                    continue
+                wn = (sign * wp) * n[i]
+                lin[joint] = lin.get(joint, 0.0) + wn
+                ang[joint] = ang.get(joint, 0.0) + _cross3(wn, point - oMi[joint].translation)
         Jd = np.zeros(state.n)
-        zdot_obs = 0.0
-        for wp, (hit, a, b_joint, vb) in zip(w, hits):
-            J = point_jacobian(state, a.joint, hit.pa)
-            if b_joint is not None:
-                J = J - point_jacobian(state, b_joint, hit.pb)
-            Jd += wp * (hit.n @ J)
-            zdot_obs += wp * float(hit.n @ vb)
-        closest = min(hits, key=lambda h: h[0].d)[0]
+        for joint in lin:
+            J = pin.getJointJacobian(state.model, state.data, joint, pin.LOCAL_WORLD_ALIGNED)
+            Jd += lin[joint] @ J[:3] - ang[joint] @ J[3:]
+        zdot_obs = float(w @ np.einsum("ij,ij->i", n[sel], vb[sel]))
         zdot = float(Jd @ state.v) - zdot_obs
         ev = self.constraint_eval(Jd[None, :], float(z), zdot)
-        return ev._replace(points=np.vstack([closest.pa, closest.pb]), distance=float(dmin))
+        return ev._replace(points=np.vstack([pa[k0], pb[k0]]), distance=dmin)
 
 
 class Collision(_DistanceConstraint):
@@ -123,42 +147,49 @@ class Collision(_DistanceConstraint):
         self.bodies = bodies
         self.obstacles = obstacles
         self._fa = {id(b): FclObject(b.shape) for b in bodies}
+        # capsules grouped by carrying joint: segment ends in the joint frames, (k, 3)
+        self._caps = [a for a in bodies if a.shape.kind == "capsule"]
+        self._other = [a for a in bodies if a.shape.kind != "capsule"]
+        self._joints = sorted({a.joint for a in self._caps})
+        self._jidx = np.array([self._joints.index(a.joint) for a in self._caps], dtype=int)
+        self._l0 = np.array([a.R @ a.shape.a0 + a.t for a in self._caps]).reshape(-1, 3)
+        self._l1 = np.array([a.R @ a.shape.a1 + a.t for a in self._caps]).reshape(-1, 3)
+        self._radii = np.array([a.shape.radius for a in self._caps])
         for ob in obstacles:
             if ob.fcl is None:
                 ob.fcl = FclObject(ob.shape)
 
     def evaluate(self, state: State) -> TaskEval:
         poses = [ob.pose(state.t) for ob in self.obstacles]
-        return self._eval_hits(state, self._all_hits(state, poses))
-
-    def _all_hits(self, state: State, poses):
-        """Every (body, obstacle) hit; capsules against a box go through the batch fast path."""
-        caps = [a for a in self.bodies if a.shape.kind == "capsule"]
-        other = [a for a in self.bodies if a.shape.kind != "capsule"]
+        chunks = []
+        caps, other = self._caps, self._other
         if caps:
-            ends = []
-            for a in caps:
-                R, t = body_pose(state, a)
-                ends.append((R @ a.shape.a0 + t, R @ a.shape.a1 + t))
-            A0 = np.array([e[0] for e in ends])
-            A1 = np.array([e[1] for e in ends])
-            radii = np.array([a.shape.radius for a in caps])
-        hits = []
+            Rs = np.array([state.data.oMi[j].rotation for j in self._joints])  # (u, 3, 3)
+            ps = np.array([state.data.oMi[j].translation for j in self._joints])  # (u, 3)
+            Rk, pk = Rs[self._jidx], ps[self._jidx]
+            A0 = np.einsum("kij,kj->ki", Rk, self._l0) + pk  # segment ends in the world
+            A1 = np.einsum("kij,kj->ki", Rk, self._l1) + pk
         for ob, (R, p, v) in zip(self.obstacles, poses):
             todo = list(other)
-            if caps and ob.shape.kind == "box":
-                d, pa, pb, n, ok = capsules_box_batch(A0, A1, radii, R, p, ob.shape.h)
-                for i, a in enumerate(caps):
-                    if ok[i]:
-                        hits.append((Hit(float(d[i]), pa[i], pb[i], n[i]), a, None, v))
-                    else:
-                        todo.append(a)
+            if caps and ob.shape.kind == "box":  # batch fast path (exact), the rest pair by pair
+                d, pa, pb, n, ok = capsules_box_batch(A0, A1, self._radii, R, p, ob.shape.h)
+                idx = np.nonzero(ok)[0]
+                if idx.size:
+                    ja = [caps[i].joint for i in idx]
+                    chunks.append((d[idx], pa[idx], pb[idx], n[idx], ja, [None] * idx.size,
+                                   np.broadcast_to(v, (idx.size, 3))))
+                todo += [caps[i] for i in np.nonzero(~ok)[0]]
             else:
                 todo += caps
             for a in todo:
                 Ra, ta = body_pose(state, a)
-                hits.append((pair_distance(a.shape, Ra, ta, self._fa[id(a)], ob.shape, R, p, ob.fcl), a, None, v))
-        return hits
+                h = pair_distance(a.shape, Ra, ta, self._fa[id(a)], ob.shape, R, p, ob.fcl)
+                chunks.append((np.array([h.d]), h.pa[None], h.pb[None], h.n[None], [a.joint], [None], v[None]))
+        return self._eval_arrays(
+            state, np.concatenate([c[0] for c in chunks]), np.concatenate([c[1] for c in chunks]),
+            np.concatenate([c[2] for c in chunks]), np.concatenate([c[3] for c in chunks]),
+            [j for c in chunks for j in c[4]], [j for c in chunks for j in c[5]],
+            np.concatenate([c[6] for c in chunks]))
 
 
 class SelfCollision(_DistanceConstraint):

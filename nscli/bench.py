@@ -1,0 +1,91 @@
+"""``nscli bench``: the cost of a control step against the floor no controller avoids.
+
+The *floor* loop does what every torque controller on this simulator must: read the
+joint state from PyBullet, one Pinocchio ``computeAllTerms``, a gravity-compensated PD
+on the initial posture, set the torques and step the simulation. The *full* loop is
+``nscli``'s own (:func:`nscli.runner.simulate`), timed per phase. Both run in one
+process on the same robot, interleaved (floor, full, floor, full, ...), so that load
+from elsewhere on the machine hits both alike; medians are over all steps of all rounds.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .plant import Plant
+from .runner import PHASES, simulate
+from .scenario import Scenario
+
+
+class BenchResult(NamedTuple):
+    scenario: str
+    robot: str
+    dof: int
+    levels: int
+    steps: int
+    floor_us: float  # median [us/step]
+    floor_p90_us: float
+    full_us: float
+    full_p90_us: float
+    phases_us: dict[str, float]  # median per phase [us]
+
+    @property
+    def ratio(self) -> float:
+        return self.full_us / self.floor_us
+
+    @property
+    def realtime_factor(self) -> float:
+        return 1e6 * 1e-3 / self.full_us if self.full_us > 0 else float("nan")
+
+    def as_dict(self, dt: float) -> dict[str, Any]:
+        return {
+            "scenario": self.scenario, "robot": self.robot, "dof": self.dof, "levels": self.levels,
+            "steps": self.steps, "floor_us": self.floor_us, "floor_p90_us": self.floor_p90_us,
+            "full_us": self.full_us, "full_p90_us": self.full_p90_us, "ratio": self.ratio,
+            "realtime_factor": (dt * 1e6) / self.full_us, "floor_realtime_factor": (dt * 1e6) / self.floor_us,
+            "phases_us": self.phases_us,
+        }
+
+
+def floor_loop(sc: Scenario, steps: int) -> np.ndarray:
+    """Per-step wall time [ns] of the floor loop on the scenario's robot."""
+    model = sc.robot.model.copy()
+    model.gravity.linear = np.array(sc.sim.gravity, dtype=float)
+    data = model.createData()
+    q0 = sc.q0
+    kp, kd = 50.0, 5.0
+    out = np.empty(steps, dtype=np.int64)
+    perf = time.perf_counter_ns
+    with Plant(sc.robot, sc.sim.dt, sc.sim.gravity, q0) as plant:
+        for k in range(steps):
+            t0 = perf()
+            q, v = plant.read()
+            pin.computeAllTerms(model, data, q, v)
+            tau = pin.computeGeneralizedGravity(model, data, q) + kp * (q0 - q) - kd * v
+            plant.step(tau)
+            out[k] = perf() - t0
+    return out
+
+
+def bench(sc: Scenario, rounds: int = 3) -> BenchResult:
+    """Interleave ``rounds`` floor and full runs of ``sc``; medians over all their steps."""
+    floor, full, phases = [], [], []
+    steps = sc.sim.steps
+    for _ in range(rounds):
+        floor.append(floor_loop(sc, steps))
+        res = simulate(sc)
+        ph = res.series.phase_ns
+        full.append(ph.sum(axis=1))
+        phases.append(ph)
+    f = np.concatenate(floor) / 1e3
+    u = np.concatenate(full) / 1e3
+    P = np.concatenate(phases) / 1e3
+    return BenchResult(
+        sc.name, sc.robot.name, sc.robot.nv, len(sc.tasks), len(u),
+        float(np.median(f)), float(np.percentile(f, 90)), float(np.median(u)), float(np.percentile(u, 90)),
+        {p: float(np.median(P[:, i])) for i, p in enumerate(PHASES)},
+    )

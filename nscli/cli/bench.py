@@ -1,0 +1,60 @@
+"""``nscli bench``: control-step cost against the simulator's floor."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+from rich.table import Table
+
+from ..bench import bench
+from ..scenario import load_scenario
+from . import report
+from .options import duration_option
+
+DEFAULT = ["scenarios/planar4_sim1.yaml", "scenarios/panda_table.yaml"]
+
+
+@click.command("bench")
+@click.argument("scenarios", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
+@duration_option
+@click.option("--rounds", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Interleaved floor/full rounds per scenario.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of tables.")
+def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, as_json: bool) -> None:
+    """Time the nscli control step against the floor loop (PyBullet step + state read +
+    Pinocchio terms + gravity PD), interleaved in one process.
+
+    Prints us/step (median, p90), realtime factor at the scenario's dt, the ratio
+    full/floor and the per-phase breakdown. This is the project's benchmark: the test
+    suite has no timed tests. Default scenarios: planar4_sim1, panda_table.
+
+    \b
+    Example:
+      nscli bench --duration 2
+      nscli bench scenarios/baxter_hands.yaml --json
+    """
+    paths = list(scenarios) or [Path(p) for p in DEFAULT]
+    over = {"sim.duration": duration} if duration else {}
+    loaded = [load_scenario(p, over) for p in paths]
+    results = {sc.name: bench(sc, rounds).as_dict(sc.sim.dt) for sc in loaded}
+    if as_json:
+        click.echo(json.dumps(results, indent=2))
+        return
+    con = report.console()
+    t = Table(title=f"nscli bench ({rounds} interleaved rounds; us per step, medians)", title_justify="left")
+    for col in ("scenario", "dof", "levels", "floor", "floor p90", "full", "full p90", "full/floor", "realtime"):
+        t.add_column(col, justify="right" if col != "scenario" else "left")
+    for name, r in results.items():
+        t.add_row(name, str(r["dof"]), str(r["levels"]), f"{r['floor_us']:.1f}", f"{r['floor_p90_us']:.1f}",
+                  f"{r['full_us']:.1f}", f"{r['full_p90_us']:.1f}", f"{r['ratio']:.2f}", f"{r['realtime_factor']:.2f}")
+    con.print(t)
+    p = Table(title="per phase (us per step, medians)", title_justify="left")
+    p.add_column("scenario")
+    phases = list(next(iter(results.values()))["phases_us"])
+    for ph in phases:
+        p.add_column(ph, justify="right")
+    for name, r in results.items():
+        p.add_row(name, *[f"{r['phases_us'][ph]:.1f}" for ph in phases])
+    con.print(p)
