@@ -115,8 +115,11 @@ class Controller:
                                    FD_STEP, state.M, state.C, state.v)
 
 
-def simulate(sc: Scenario) -> RunResult:
-    """Run ``sc`` to its end (or divergence) and return its time series."""
+def simulate(sc: Scenario, progress=None) -> RunResult:
+    """Run ``sc`` to its end (or divergence) and return its time series.
+
+    ``progress(k, N)``, if given, is called about every 1 % of the steps.
+    """
     n, r = sc.robot.nv, len(sc.tasks)
     N = sc.sim.steps
     dt = sc.sim.dt
@@ -136,8 +139,11 @@ def simulate(sc: Scenario) -> RunResult:
         tasks = sc.tasks
         is_dist = [t.kind in DISTANCE_KINDS for t in tasks]
         ph = ser.phase_ns
+        every = max(1, N // 100)
         for k in range(N):
             t = k * dt
+            if progress is not None and k % every == 0:
+                progress(k, N)
             c0 = perf()
             q, v = plant.read()
             reason = _diverged(q, v, vmax)

@@ -94,3 +94,88 @@ runs:
           levels.rotation.priority_leak_max: {lt: 1.0e-9}
       discontinuous: *sim2_strict
       dls: {}
+
+  # 2012 Sec. IV-B, Fig. 10-11 on a Panda: table avoidance above a 6-DOF impedance
+  - scenario: panda_table.yaml
+    expect:
+      levels.table_avoidance.min_distance: {gt: 0.0}     # [m] no contact (0.039 / 0.045)
+      levels.table_avoidance.penetration_max: {eq: 0.0}
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}                # within libfranka's 1000 Nm/s
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.12)
+          levels.table_avoidance.activation_switches: {le: 2}   # one contact episode, no chatter
+      discontinuous:
+        expect:
+          torque_jump_max: {gt: 5.0}                     # [Nm] Fig. 11 right: peaks (24.3)
+          torque_rate_violations: {gt: 0}
+          levels.table_avoidance.activation_switches: {gt: 10}  # chattering at the border (29)
+      dls: {}
+
+  # 2012 Fig. 8-9 on Baxter: hand-to-hand self-collision avoidance
+  - scenario: baxter_hands.yaml
+    expect:
+      levels.hands.min_distance: {gt: 0.0}               # [m] (0.074 / 0.092)
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          levels.hands.activation_switches: {le: 2}
+      discontinuous:
+        expect:
+          torque_rate_violations: {gt: 0}
+          levels.hands.activation_switches: {gt: 10}      # (40)
+      dls: {}
+
+  # a joint end stop (z = joint angle) against a TCP task pulling past it
+  - scenario: panda_joint_limit.yaml
+    expect:
+      levels.joint1_stop.z_max: {lt: 0.5}                # [rad] the stop holds (0.42)
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          levels.joint1_stop.activation_switches: {eq: 0}
+      discontinuous:
+        expect:
+          levels.joint1_stop.activation_switches: {gt: 10}   # (25)
+      dls: {}
+
+  # UR5 driven to the stretched-elbow singularity
+  - scenario: ur5_singularity.yaml
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.089)
+      discontinuous:
+        expect:
+          torque_jump_max: {gt: 50.0}                    # [Nm] sigma crosses epsilon (221)
+      dls: {}
+
+  # dynamic hierarchies: a task enters and leaves; two levels swap and swap back
+  - scenario: panda_task_switch.yaml
+    methods:
+      continuous:
+        expect:
+          events[0].torque_rate_violations: {eq: 0}
+          events[1].torque_rate_violations: {eq: 0}
+          events[0].priority_leak_max_after: {lt: 1.0e-9}  # strict outside the windows
+          events[1].priority_leak_max_after: {lt: 1.0e-9}
+      discontinuous:
+        expect:
+          events[0].torque_jump_max: {gt: 5.0}            # [Nm] (16.9)
+          events[1].torque_jump_max: {gt: 5.0}            # [Nm] (10.6)
+  - scenario: planar4_priority_swap.yaml
+    methods:
+      continuous:
+        expect:
+          events[0].torque_rate_violations: {eq: 0}
+          events[1].torque_rate_violations: {eq: 0}
+          events[0].priority_leak_max_after: {lt: 1.0e-9}
+          events[1].priority_leak_max_after: {lt: 1.0e-9}
+      discontinuous:
+        expect:
+          events[0].torque_jump_max: {gt: 100.0}          # [Nm] (458)
+          events[1].torque_jump_max: {gt: 100.0}          # [Nm] (441)
