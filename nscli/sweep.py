@@ -697,6 +697,11 @@ class DaskEngine:
 # --------------------------------------------------------------------------- driver
 
 
+def sweep_root(out: Path, design: SweepDesign) -> Path:
+    """``OUT/<sweep>/``: the folder of one sweep."""
+    return Path(out) / _slug(design.name)
+
+
 def runs_dir(root: Path) -> Path:
     return root / "runs"
 
@@ -789,7 +794,7 @@ def run_sweep(design: SweepDesign, out: Path, engine: Engine, *, retry_failed: b
     finished runs are on disk."""
     t0 = time.perf_counter()
     specs = plan(design)
-    root = Path(out) / _slug(design.name)
+    root = sweep_root(out, design)
     rdir = runs_dir(root)
     prog = Progress(planned=len(specs))
     todo = []
@@ -963,6 +968,7 @@ def _yscale(ax: Any, values: Iterable[float]) -> None:
         ax.set_yscale("log")
     else:
         ax.set_yscale("symlog", linthresh=float(pos.min()))
+        ax.set_ylim(bottom=0.0)
 
 
 def make_figures(table: pd.DataFrame, design: SweepDesign, root: Path) -> tuple[list[Path], list[str]]:
@@ -1096,6 +1102,6 @@ __all__ = [
     "Axis", "CurveFigure", "DaskEngine", "Engine", "Lost", "Outcome", "PoolEngine", "Progress", "RunSpec",
     "SerialEngine", "SweepDesign", "SweepError", "SweepResult", "Variation", "collect", "execute", "expand_range",
     "get_key", "is_sweep_file", "load_sweep_file", "make_figures", "make_run_id", "parse_grid_option",
-    "parse_set_option", "parse_value", "parse_vary_option", "plan", "read_record", "run_sweep", "with_options",
+    "parse_set_option", "parse_value", "parse_vary_option", "plan", "read_record", "run_sweep", "sweep_root", "with_options",
     "write_outcome", "write_table",
 ]

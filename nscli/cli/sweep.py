@@ -100,11 +100,11 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     )
     if scheduler:
         engine: sw.Engine = sw.DaskEngine(scheduler)
-        where = f"Dask scheduler {scheduler}"
+        where = f"on the Dask scheduler {scheduler}"
     else:
         n = workers or _cores()
         engine = sw.SerialEngine() if n == 1 else sw.PoolEngine(n)
-        where = "this process" if n == 1 else f"{n} local worker processes"
+        where = "in this process" if n == 1 else f"on {n} local worker processes"
 
     con = report.console()
     err = Console(stderr=True, highlight=False)
@@ -117,7 +117,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
 
     def on_start(p: sw.Progress) -> None:
         nonlocal task
-        con.print(f"sweep {design.name}: {p.planned} runs, {p.skipped} finished before, {p.todo} to run on {where}")
+        con.print(f"sweep {design.name}: {p.planned} runs, {p.skipped} finished before, {p.todo} to run {where}")
         task = bar.add_task(design.name, total=p.todo, ok=0, diverged=0, failed=0)
 
     def on_result(p: sw.Progress, spec: sw.RunSpec, outcome) -> None:
@@ -128,7 +128,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     def on_term(signum, frame):
         raise KeyboardInterrupt
 
-    root = out / design.name
+    root = sw.sweep_root(out, design)
     try:
         signal.signal(signal.SIGTERM, on_term)
         with bar:
