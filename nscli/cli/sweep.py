@@ -80,7 +80,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
           --methods continuous,discontinuous --duration 1
       nscli sweep scenarios/planar3_singularity.yaml --grid projector.damping=0.001:1:7:log --methods dls
       nscli sweep scenarios/sweeps/slider_nmax.yaml --workers 2
-      nscli sweep scenarios/sweeps/slider_nmax.yaml --scheduler tcp://10.0.0.5:8786
+      nscli sweep scenarios/sweeps/slider_nmax.yaml --scheduler tcp://scheduler-host:8786
     """
     if workers and scheduler:
         raise click.UsageError("give --workers (local pool) or --scheduler (Dask cluster), not both")
