@@ -8,6 +8,7 @@ scenario, the deterministic ``metrics`` and the machine-dependent ``timing``.
 from __future__ import annotations
 
 import datetime as _dt
+import io
 import json
 import os
 import platform
@@ -120,7 +121,8 @@ def run_dir(root: Path, scenario: str, method: str) -> Path:
     return root / scenario / method
 
 
-def summary(res: RunResult) -> dict[str, Any]:
+def summary(res: RunResult, git: bool = True) -> dict[str, Any]:
+    """The ``metrics.json`` document; ``git=False`` skips the git revision (two git calls)."""
     sc = res.scenario
     return {
         "result_schema": RESULT_SCHEMA,
@@ -133,23 +135,32 @@ def summary(res: RunResult) -> dict[str, Any]:
         "host": {"name": platform.node(), "machine": platform.machine(), "python": platform.python_version(),
                  "system": platform.system()},
         "libraries": library_versions(),
-        "git_revision": git_revision(Path(sc.file).resolve().parent),
+        "git_revision": git_revision(Path(sc.file).resolve().parent) if git else None,
         "metrics": metrics.compute(res),
         "timing": metrics.timing(res),
         "resolved_scenario": sc.resolved,
     }
 
 
-def write_run(res: RunResult, out_dir: Path) -> tuple[Path, Path, dict[str, Any]]:
-    """Write both files of a run into ``out_dir``; returns their paths and the summary."""
-    doc = summary(res)
+def render_run(res: RunResult, git: bool = True) -> tuple[dict[str, Any], bytes]:
+    """A run's two results in memory: the ``metrics.json`` document and the parquet bytes."""
+    buf = io.BytesIO()
+    timeseries_frame(res).to_parquet(buf, index=False)
+    return summary(res, git), buf.getvalue()
+
+
+def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes) -> tuple[Path, Path]:
+    """Write a rendered run atomically: the time series first, then ``metrics.json``
+    (so a folder with a ``metrics.json`` always has its time series)."""
     mpath = out_dir / "metrics.json"
     tpath = out_dir / "timeseries.parquet"
-    frame = timeseries_frame(res)
-    import io
-
-    buf = io.BytesIO()
-    frame.to_parquet(buf, index=False)
-    atomic_write(tpath, buf.getvalue())
+    atomic_write(tpath, parquet)
     atomic_write(mpath, (json.dumps(doc, indent=2, sort_keys=False) + "\n").encode())
+    return mpath, tpath
+
+
+def write_run(res: RunResult, out_dir: Path) -> tuple[Path, Path, dict[str, Any]]:
+    """Write both files of a run into ``out_dir``; returns their paths and the summary."""
+    doc, parquet = render_run(res)
+    mpath, tpath = write_rendered(out_dir, doc, parquet)
     return mpath, tpath, doc

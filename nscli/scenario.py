@@ -18,17 +18,17 @@ import numpy as np
 import yaml
 
 from . import activation as act_mod
+from . import geometry
 from .activation import Activation
 from .errors import NscliError, ScenarioError, did_you_mean
 from .projectors import METHODS, Continuous, DampedLeastSquares, Discontinuous, Projector
 from .robot import RobotModel, available_robots, load_robot_spec, spec_from_urdf
+from .schedule import Event, Schedule, ScheduleError
 from .tasks import KINDS, CartesianTask, Collision, JointLimit, JointTask, Manipulability, SelfCollision, Task
+from .tasks.base import Compliance
 from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
 from .trajectory import Reference
 from .world import Obstacle
-from .schedule import Event, Schedule, ScheduleError
-from .tasks.base import Compliance
-from . import geometry
 
 SCHEMA = 1
 _MISSING = object()
@@ -240,6 +240,25 @@ def set_key(raw: Any, key: str, value: Any, file: str = "<overrides>") -> Any:
         else:
             raise ScenarioError(file, ".".join(parts[:i]), "cannot set a key below a scalar")
     return raw
+
+
+def get_key(raw: Any, key: str) -> Any:
+    """The value at a dotted key path (set_key syntax); KeyError if absent."""
+    node = raw
+    for part in key.split("."):
+        if isinstance(node, list):
+            if part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
+                node = node[int(part)]
+                continue
+            names = [it.get("name") if isinstance(it, dict) else None for it in node]
+            if part not in names:
+                raise KeyError(key)
+            node = node[names.index(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            raise KeyError(key)
+    return node
 
 
 def _list_index(node: list, part: str, file: str, path: str) -> int:

@@ -58,6 +58,7 @@ import yaml
 from . import results
 from .errors import NscliError, did_you_mean
 from .projectors import METHODS
+from .scenario import get_key
 
 SWEEP_SCHEMA = 1  # the `sweep:` version of sweep files
 RECORD_SCHEMA = 1  # run.json
@@ -452,25 +453,6 @@ class RunSpec:
     error: str | None = None  # planning failed (e.g. a variation's key does not exist): recorded as failed
 
 
-def get_key(raw: Any, key: str) -> Any:
-    """The value at a dotted key path (set_key syntax); KeyError if absent."""
-    node = raw
-    for part in key.split("."):
-        if isinstance(node, list):
-            if part.lstrip("-").isdigit() and -len(node) <= int(part) < len(node):
-                node = node[int(part)]
-                continue
-            names = [it.get("name") if isinstance(it, dict) else None for it in node]
-            if part not in names:
-                raise KeyError(key)
-            node = node[names.index(part)]
-        elif isinstance(node, dict) and part in node:
-            node = node[part]
-        else:
-            raise KeyError(key)
-    return node
-
-
 def _slug(s: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.+-]+", "_", s).strip("_") or "run"
 
@@ -583,16 +565,14 @@ def execute(spec: RunSpec) -> Outcome:
             raw = set_key(raw, k, v, spec.file)
         sc = load_dict(raw, spec.file, base=Path(spec.file).parent)
         res = simulate(sc)
-        doc = results.summary(res)
-        buf = io.BytesIO()
-        results.timeseries_frame(res).to_parquet(buf, index=False)
+        doc, parquet = results.render_run(res, git=False)  # the main process records its revision
     except NscliError as exc:
         return Outcome(spec.run_id, FAILED, str(exc), time.perf_counter() - t0, None, None, worker)
     except Exception as exc:  # noqa: BLE001 - recorded with its reason; the sweep goes on
         return Outcome(spec.run_id, FAILED, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0, None, None, worker)
     status = DIVERGED if res.diverged else OK
     return Outcome(spec.run_id, status, res.diverged_reason if res.diverged else None, time.perf_counter() - t0,
-                   doc, buf.getvalue(), worker)
+                   doc, parquet, worker)
 
 
 class Engine(Protocol):
@@ -730,8 +710,7 @@ def write_outcome(root: Path, sweep: str, spec: RunSpec, out: Outcome, engine: s
     if out.doc is not None and out.timeseries is not None:
         doc = dict(out.doc)
         doc["git_revision"] = git_revision  # of the scenario's checkout here, not on a remote worker
-        results.atomic_write(d / "timeseries.parquet", out.timeseries)
-        results.atomic_write(d / "metrics.json", (json.dumps(doc, indent=2) + "\n").encode())
+        results.write_rendered(d, doc, out.timeseries)
     else:
         for f in ("timeseries.parquet", "metrics.json"):
             (d / f).unlink(missing_ok=True)

@@ -59,7 +59,7 @@ def test_panda_table_activates_after_quarter_metre(table):
 
 def test_baxter_hands():
     out = {m: run("baxter_hands", **{"projector.method": m}) for m in ("continuous", "discontinuous")}
-    (rc, mc), (rd, md) = out["continuous"], out["discontinuous"]
+    (_, mc), (_, md) = out["continuous"], out["discontinuous"]
     for m in (mc, md):
         assert m["levels"]["hands"]["min_distance"] > 0
     assert mc["levels"]["hands"]["time_in_contact_zone"] > 0.5  # the hands really met

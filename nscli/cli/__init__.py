@@ -13,8 +13,8 @@ import click
 
 from .. import __version__
 from ..errors import NscliError
-from .check import check_cmd
 from .bench import bench_cmd
+from .check import check_cmd
 from .compare import compare_cmd
 from .listing import list_cmd
 from .plot import plot_cmd
