@@ -95,6 +95,18 @@ def _shade_activation(ax, run: RunData) -> None:
             ax.axvspan(t0, t1, color="0.45", alpha=alpha, lw=0)
 
 
+def _mark_events(ax, run: RunData) -> None:
+    """Schedule events (dynamic hierarchies): their windows as hatched bands, labelled."""
+    events = ((run.doc or {}).get("metrics") or {}).get("events") or []
+    for e in events:
+        t0, t1 = float(e["at"]), float(e["at"]) + float(e.get("over") or 0.0)
+        if t1 > t0 and run.method == "continuous":
+            ax.axvspan(t0, t1, facecolor="none", edgecolor="tab:purple", hatch="//", lw=0, alpha=0.5)
+        ax.axvline(t0, color="tab:purple", lw=0.8, ls="--")
+        ax.annotate(f"{e['kind']} {'/'.join(e.get('tasks', []))}", (t0, 1.0), xycoords=("data", "axes fraction"),
+                    fontsize=7, color="tab:purple", rotation=90, va="top", ha="right")
+
+
 def _spans(t: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     if not mask.any():
         return []
@@ -163,6 +175,7 @@ def fig_torques(runs: list[RunData]):
     axes = fig.subplots(len(runs), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
     for ax, r, lab in zip(axes, runs, run_labels(runs), strict=False):
         _shade_activation(ax, r)
+        _mark_events(ax, r)
         for k, (j, c) in enumerate(zip(r.joints, _joint_colors(len(r.joints)), strict=False)):
             ax.plot(r.t, r.tau[:, k], color=c, lw=1.2, label=j)
         jump = (r.doc or {}).get("metrics", {}).get("torque_jump_max")
@@ -242,6 +255,7 @@ def _per_regular(runs: list[RunData], ylabel: str, values, title: str, unit_of):
             row[1].set_ylim(bottom=max(row[1].get_ylim()[0], top * LOG_DECADES), top=top * 3)
         row[0].set_ylabel(f"{lv.label}\n{ylabel} [{unit_of(lv)}]")
         for ax in row:
+            _mark_events(ax, runs[0])
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="best")
     axes[0, 0].set_title("linear scale", fontsize=10)
@@ -311,6 +325,7 @@ def fig_comparison(runs: list[RunData]):
     labels, colors = run_labels(runs), run_colors(runs)
     for ax, r, lab in zip(tax, runs, labels, strict=False):
         _shade_activation(ax, r)
+        _mark_events(ax, r)
         for k, (j, c) in enumerate(zip(r.joints, _joint_colors(len(r.joints)), strict=False)):
             ax.plot(r.t, r.tau[:, k], color=c, lw=1.1, label=j)
         ax.set_title(lab, fontsize=10, loc="left")
