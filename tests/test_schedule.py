@@ -104,3 +104,20 @@ def test_events_discontinuous_jump(name, jump):
     m = metrics.compute(res)
     for e in m["events"]:
         assert e["torque_jump_max"] > jump and e["torque_rate_violations"] >= 1, e
+
+
+def test_events_in_recording_and_metrics_json(tmp_path):
+    from click.testing import CliRunner
+    from rerun.chunk import RrdReader
+
+    from nscli.cli import main
+
+    r = CliRunner().invoke(main, ["run", str(SCEN / "planar4_priority_swap.yaml"), "--out", str(tmp_path), "--rerun"])
+    assert r.exit_code == 0, r.output
+    d = tmp_path / "planar4_priority_swap" / "continuous"
+    import json
+
+    events = json.loads((d / "metrics.json").read_text())["metrics"]["events"]
+    assert [e["kind"] for e in events] == ["swap", "swap"] and events[0]["at"] == 1.0
+    paths = {str(ch.entity_path) for ch in RrdReader(str(d / "recording.rrd")).stream().to_chunks()}
+    assert "/continuous/events" in paths

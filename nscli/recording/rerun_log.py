@@ -210,6 +210,14 @@ class _Writer:
             self.level_scalar("distance", d, run.levels[i])
         if run.saturated is not None:
             self.scalars(f"/{m}/tau/saturated", np.asarray(run.saturated, dtype=float), ["clipped at effort limit"])
+        events = ((run.doc or {}).get("metrics") or {}).get("events") or []
+        if events:  # schedule events on the time axis: 1 inside an event's window
+            win = np.zeros((len(run.t), len(events)))
+            for k, e in enumerate(events):
+                t0 = float(e["at"])
+                t1 = t0 + max(float(e.get("over") or 0.0), float(run.t[1] - run.t[0]) if len(run.t) > 1 else 0.0)
+                win[(run.t >= t0) & (run.t <= t1), k] = 1.0
+            self.scalars(f"/{m}/events", win, [f"{e['kind']} {'/'.join(e.get('tasks', []))}" for e in events])
         self.scalars(f"/{m}/q", run.q, run.joints)
         self.scalars(f"/{m}/qd", run.v, run.joints)
         self.scalars(f"/{m}/step_time_us", run.step_us, ["controller step"])
