@@ -38,6 +38,7 @@ import yaml
 
 from . import __version__
 from .errors import NscliError, did_you_mean
+from .metrics import flatten
 
 SUITE_SCHEMA = 1
 BASELINE_SCHEMA = 1
@@ -624,20 +625,6 @@ class RunCheck:
         return [e for e in self.expectations if e.status == "broken"]
 
 
-def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"levels": {"tcp": {"x": 1}}, "events": [{"y": 2}]}`` -> ``levels.tcp.x``, ``events[0].y``."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(flatten(v, f"{prefix}{k}."))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            for i, x in enumerate(v):
-                out.update(flatten(x, f"{prefix}{k}[{i}]."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def values_of(doc: dict[str, Any]) -> dict[str, Any]:
     """Flattened ``metrics`` and ``timing.*`` of a summary or baseline document."""
     v = flatten(doc.get("metrics") or {})
@@ -963,10 +950,7 @@ def write_report(path: Path, data: bytes) -> None:
     """Atomically (nscli.results.atomic_write), readable like any file the user creates."""
     from .results import atomic_write
 
-    atomic_write(path, data)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)  # mkstemp's temporary file is 0600
+    atomic_write(path, data)  # which gives it the usual mode
 
 
 def _fmt(v: Any) -> str:

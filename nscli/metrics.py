@@ -27,6 +27,24 @@ def _max(a: np.ndarray) -> float | None:
     return _f(np.max(a)) if a.size else None
 
 
+def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested metrics to flat keys: levels -> tcp -> x becomes ``levels.tcp.x``, the k-th
+    entry of the events list ``events[k].y``.
+
+    The one naming of metric keys used by reports, tables, suites and recordings.
+    """
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for i, x in enumerate(v):
+                out.update(flatten(x, f"{prefix}{k}[{i}]."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
 def settling_time(t: np.ndarray, err: np.ndarray, tol: float) -> float | None:
     """First time after which ``err`` stays below ``tol`` (None if it ends above)."""
     if err.size == 0 or err[-1] >= tol:

@@ -57,6 +57,7 @@ import yaml
 
 from . import results
 from .errors import NscliError, did_you_mean
+from .metrics import flatten
 from .projectors import METHODS
 from .scenario import get_key
 
@@ -832,17 +833,6 @@ def _design_doc(design: SweepDesign, specs: list[RunSpec]) -> dict:
 
 
 # --------------------------------------------------------------------------- table
-
-
-def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"levels": {"wall": {"z_max": 1}}}`` -> ``{"levels.wall.z_max": 1}``."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
 
 
 def _param_columns(values: dict[str, Any], suffix: str = "") -> dict[str, Any]:

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 import pandas as pd
 
+from ..metrics import flatten
 from ..recording import COMPARE_RERUN_FILE, RunData
 from ..results import atomic_write, run_dir, write_run
 from ..scenario import load_scenario
@@ -61,7 +62,7 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
             _, _, doc = write_run(res, folder)
             for line in export_run(res, doc, folder, None, mcap, prog):
                 con.print(line)
-            f = report.flatten(doc["metrics"])
+            f = flatten(doc["metrics"])
             f.update({f"timing.{k}": v for k, v in doc["timing"].items()})
             flat[sc.method] = f
             runs.append(RunData.from_result(res, doc))

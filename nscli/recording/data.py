@@ -17,6 +17,7 @@ import numpy as np
 
 from ..activation import Activation
 from ..errors import NscliError
+from ..metrics import flatten  # noqa: F401 - re-exported for plots and recordings
 
 #: units of a level's coordinates x_i (error), of its force F_i and of its leak [x_i / s^2]
 KIND_UNITS: dict[str, tuple[str, str]] = {
@@ -186,17 +187,6 @@ class RunData:
             points=points, distance=cols("distance.{}", tasks, np.nan),
             saturated=df["saturated"].to_numpy(dtype=bool) if "saturated" in df else None, doc=doc,
         )
-
-
-def flatten(d: dict, prefix: str = "") -> dict[str, Any]:
-    """{"levels": {"tcp": {"error_final": 1}}} -> {"levels.tcp.error_final": 1}."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
 
 
 def rebuild_scenario(doc: dict, where: Path | None = None):
