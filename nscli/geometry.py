@@ -150,6 +150,8 @@ def segment_box(p: np.ndarray, q: np.ndarray, h: np.ndarray) -> tuple[float, np.
             c = x.copy()
             c[ax] = np.sign(x[ax]) * h[ax]
             return float(abs(x[ax]) - h[ax]), x, c
+    if _segment_hits_box(p, q, h):
+        return None
     best = (np.inf, p, p)
     for x in (p, q):
         c = np.clip(x, -h, h)
@@ -166,6 +168,25 @@ def segment_box(p: np.ndarray, q: np.ndarray, h: np.ndarray) -> tuple[float, np.
     if best[0] <= 1e-12:
         return None
     return best
+
+
+def _segment_hits_box(p: np.ndarray, q: np.ndarray, h: np.ndarray) -> bool:
+    """Does segment [p, q] touch the box |x| <= h? (Liang-Barsky clipping against the slabs.)"""
+    t0, t1 = 0.0, 1.0
+    d = q - p
+    for ax in range(3):
+        if abs(d[ax]) < 1e-300:
+            if abs(p[ax]) > h[ax]:
+                return False
+            continue
+        ta = (-h[ax] - p[ax]) / d[ax]
+        tb = (h[ax] - p[ax]) / d[ax]
+        if ta > tb:
+            ta, tb = tb, ta
+        t0, t1 = max(t0, ta), min(t1, tb)
+        if t0 > t1:
+            return False
+    return True
 
 
 def capsule_capsule(a0, a1, ra, b0, b1, rb) -> Hit:

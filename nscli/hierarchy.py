@@ -148,7 +148,7 @@ class Hierarchy:
         for e, (i, _) in enumerate(stack):
             tau_t[i] += ent_t[e]
             tau[i] += ent[e]
-        # leaks: what all entries below a task's (primary) entry do to that task
+        # leaks: what the entries of *other* tasks below a task's (primary) entry do to it
         below_t = np.cumsum(ent_t[::-1], axis=0)[::-1]  # below_t[e] = sum of entries e..m-1
         below = np.cumsum(ent[::-1], axis=0)[::-1]
         leak_acc = np.zeros(r)
@@ -158,6 +158,10 @@ class Hierarchy:
                 continue
             J = evals[i].J
             bt, bq = below_t[e + 1], below[e + 1]
+            own = [f for f in range(e + 1, m) if stack[f][0] == i]  # its other copy (during a move)
+            if own:
+                bt = bt - ent_t[own].sum(axis=0)
+                bq = bq - ent[own].sum(axis=0)
             leak_acc[i] = float(np.linalg.norm(Jts[i] @ bt if L is not None else J @ state.minv_times(bq)))
             leak_force[i] = float(np.linalg.norm(_pinv_t_times(J, bq)))
         return LevelsOut(tau, raw, gate, act_min, leak_acc, leak_force)

@@ -83,9 +83,14 @@ def compute(res: RunResult) -> dict[str, Any]:
     out["torque_rate_violations"] = int(np.sum(jump / dt > sc.metrics.torque_rate_limit))
     out["torque_max"] = _max(np.abs(s.tau)) if N else None
     out["torque_saturation_steps"] = int(np.sum(s.saturated))
-    lower = s.tau_levels[:, 1:].sum(axis=1)  # (N, n) all levels below the first, projected
+    if sc.schedule is None:
+        lower = s.tau_levels[:, 1:].sum(axis=1)  # (N, n) all levels below the first, projected
+        raw_lower = s.tau_raw[:, 1:].sum(axis=1)
+    else:  # the task on level 1 changes: take it out step by step
+        rows = np.arange(N)
+        lower = s.tau_levels.sum(axis=1) - s.tau_levels[rows, s.top]
+        raw_lower = s.tau_raw.sum(axis=1) - s.tau_raw[rows, s.top]
     out["projected_torque_rate_max"] = (_max(np.abs(np.diff(lower, axis=0))) or 0.0) / dt if N > 1 else 0.0
-    raw_lower = s.tau_raw[:, 1:].sum(axis=1)
     nr = np.linalg.norm(raw_lower, axis=1)
     npj = np.linalg.norm(lower, axis=1)
     ok = nr > 1e-9 * max(float(nr.max()) if N else 0.0, 1e-300)
@@ -100,14 +105,14 @@ def compute(res: RunResult) -> dict[str, Any]:
         L: dict[str, Any] = {"level": i + 1, "kind": task.kind}
         full = (s.act_min[:, i] >= FULL) & (s.gate[:, i] >= FULL)
         trans = (s.gate[:, i] > 0.0) & ~full
-        if i < r - 1:
+        if i < r - 1 or sc.schedule is not None:  # under a schedule any task may be above others
             L["priority_leak_max"] = _max(s.leak_acc[:, i])
             L["priority_leak_max_full"] = _max(s.leak_acc[full, i])
             L["priority_leak_max_transition"] = _max(s.leak_acc[trans, i])
             L["priority_leak_force_max"] = _max(s.leak_force[:, i])
             L["priority_leak_force_max_full"] = _max(s.leak_force[full, i])
             L["time_fully_active"] = float(np.sum(full) * dt)
-        if i > 0:
+        if i > 0 or sc.schedule is not None:
             raw = np.linalg.norm(s.tau_raw[:, i], axis=1)
             proj = np.linalg.norm(s.tau_levels[:, i], axis=1)
             good = raw > 1e-9 * max(float(raw.max()) if N else 0.0, 1e-300)

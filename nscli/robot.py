@@ -168,7 +168,11 @@ class RobotModel:
             ids = []
             for j, val in spec.locked_joints.items():
                 jid = full.getJointId(j)
-                q_lock[full.joints[jid].idx_q] = val
+                jq = full.joints[jid]
+                if jq.nq == 2:  # continuous joint: (cos, sin) of the angle
+                    q_lock[jq.idx_q:jq.idx_q + 2] = [np.cos(val), np.sin(val)]
+                else:
+                    q_lock[jq.idx_q] = val
                 ids.append(jid)
             if geom is not None:
                 self.model, (geom,) = pin.buildReducedModel(full, [geom], ids, q_lock)

@@ -58,6 +58,7 @@ class Series:
     saturated: np.ndarray  # (N,) bool: the applied torque was clipped at an effort limit
     distance: np.ndarray  # (N, r) true minimum distance of distance constraints (nan otherwise)
     phase_ns: np.ndarray  # (N, len(PHASES)) wall time per phase of the step [ns]
+    top: np.ndarray  # (N,) index of the task on level 1 (changes only under a schedule)
 
     def truncate(self, k: int) -> Series:
         return Series(**{name: getattr(self, name)[:k] for name in self.__dataclass_fields__})
@@ -82,7 +83,7 @@ def _alloc(N: int, n: int, r: int) -> Series:
         gate=z((N, r)), act_min=z((N, r)), z=z((N, r)), leak_acc=z((N, r)), leak_force=z((N, r)),
         step_ns=np.zeros(N, dtype=np.int64), points=np.full((N, r, 2, 3), np.nan),
         saturated=np.zeros(N, dtype=bool), distance=np.full((N, r), np.nan),
-        phase_ns=np.zeros((N, len(PHASES)), dtype=np.int64),
+        phase_ns=np.zeros((N, len(PHASES)), dtype=np.int64), top=np.zeros(N, dtype=np.int64),
     )
 
 
@@ -198,6 +199,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
             ser.v[k] = v
             ser.tau[k] = tau
             ser.tau_levels[k] = out.tau
+            if stack:
+                ser.top[k] = stack[0][0]
             ser.tau_raw[k] = out.tau_raw
             ser.gravity[k] = state.g
             ser.gate[k] = out.gate

@@ -399,8 +399,6 @@ def _schedule(rd: _Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, si
                     changes[g] = rd.gains(m, g, f"{path}.set", task.dim)
             if not changes:
                 rd.fail(f"{path}.set", "give at least one of target, stiffness, damping")
-        if at + over > sim.duration + 1e-12:
-            rd.fail(f"{path}.at", f"the window ends at {at + over:g} s, after the run ({sim.duration:g} s)")
         if events and at < events[-1].end - 1e-12:
             rd.fail(f"{path}.at", f"starts at {at:g} s, inside the window of schedule[{k - 1}] (until {events[-1].end:g} s); "
                                   "events must come in time order without overlapping")

@@ -172,24 +172,19 @@ class Schedule:
             return [(i, 1.0 - s if i == e.tasks[0] else 1.0) for i in old]
         if e.kind == "set":
             return [(i, 1.0) for i in old]
-        moved = set(e.tasks)
-        out: list[tuple[int, float]] = []
-        # merge: walk both orders; unmoved tasks appear once, moved ones twice
-        io = inew = 0
-        while io < len(old) or inew < len(new):
-            if inew < len(new) and new[inew] in moved:
-                out.append((new[inew], s))
-                inew += 1
-                continue
-            if io < len(old) and old[io] in moved:
-                out.append((old[io], 1.0 - s))
-                io += 1
-                continue
-            # both point at the same unmoved task
-            out.append((old[io], 1.0))
-            io += 1
-            inew += 1
-        return out
+        if e.kind == "swap":  # (..., B[s], A[1-s], ..., A[s], B[1-s], ...)
+            a, b = e.tasks
+            i, j = sorted((old.index(a), old.index(b)))
+            hi, lo = old[i], old[j]
+            return ([(x, 1.0) for x in old[:i]] + [(lo, s), (hi, 1.0 - s)] + [(x, 1.0) for x in old[i + 1:j]]
+                    + [(hi, s), (lo, 1.0 - s)] + [(x, 1.0) for x in old[j + 1:]])
+        # move: X at its old level with 1 - s and at its new level with s
+        x = e.tasks[0]
+        i, L = old.index(x), new.index(x)
+        rest = [(y, 1.0) for y in old if y != x]
+        if L <= i:
+            return rest[:L] + [(x, s)] + rest[L:i] + [(x, 1.0 - s)] + rest[i:]
+        return rest[:i] + [(x, 1.0 - s)] + rest[i:L] + [(x, s)] + rest[L:]
 
     # --- task parameters --------------------------------------------------------------------
     def _gain_tables(self):

@@ -135,3 +135,22 @@ def test_batch_fast_path_equals_pairwise():
         assert hit.d == pytest.approx(d[i], abs=1e-12)
         assert np.allclose(hit.pa, pa[i], atol=1e-12) and np.allclose(hit.pb, pb[i], atol=1e-12)
         assert np.allclose(hit.n, n[i], atol=1e-12)
+
+
+def test_capsule_through_box_is_penetrating():
+    """A segment crossing the box with both ends outside (not in one face's slab) must not
+    be reported as separated (review finding: 5.7 % of such segments were)."""
+    rng = np.random.default_rng(21)
+    h = np.array([0.5, 0.3, 0.05])
+    box = g.Shape("box", half=tuple(h))
+    n = 0
+    while n < 300:
+        p, q = rng.uniform(-0.6, 0.6, 3), rng.uniform(-0.6, 0.6, 3)
+        if np.all(np.abs(p) <= h) or np.all(np.abs(q) <= h):
+            continue
+        pts = p + np.linspace(0, 1, 2001)[:, None] * (q - p)
+        if not np.any(np.all(np.abs(pts) < h, axis=1)):
+            continue  # does not cross the interior
+        hit = g.pair_distance(g.capsule(0.01, p, q), I3, Z3, None, box, I3, Z3, None)
+        assert hit.d < 0, (p, q, hit.d)
+        n += 1

@@ -28,6 +28,11 @@ def test_stack_over_a_swap():
     mid = sch.stack(1.15)  # s = 1/2 of the cubic at the middle of [1.0, 1.3]
     assert [i for i, _ in mid] == [0, 2, 1, 1, 2]
     assert [p for _, p in mid] == pytest.approx([1.0, 0.5, 0.5, 0.5, 0.5])
+    u = 1.0 / 3.0  # 0.1 s into the 0.3 s window: s = 3u^2 - 2u^3
+    sv = 3 * u * u - 2 * u ** 3
+    early = sch.stack(1.1)
+    assert [i for i, _ in early] == [0, 2, 1, 1, 2]  # B[s], A[1-s], A[s], B[1-s] as documented
+    assert [p for _, p in early] == pytest.approx([1.0, sv, 1 - sv, sv, 1 - sv])
     assert sch.stack(1.5) == [(0, 1.0), (2, 1.0), (1, 1.0)]
     assert sch.stack(2.5) == [(0, 1.0), (1, 1.0), (2, 1.0)]
     d = _swap_scenario("discontinuous").schedule
@@ -78,7 +83,6 @@ def test_presence_zero_equals_absent_and_projection_continuous_in_s():
      "already in the hierarchy"),
     (lambda s: s.__setitem__(0, {"at": 1.0, "over": 0.3, "swap": ["rotation", "rotaton"]}), "did you mean 'rotation'"),
     (lambda s: s.__setitem__(0, {"at": 1.0, "over": 0.3}), "exactly one of"),
-    (lambda s: s.__setitem__(0, {"at": 2.9, "over": 0.3, "deactivate": "tcp"}), "after the run"),
 ])
 def test_schedule_validation(edit, expect):
     raw = yaml.safe_load((SCEN / "planar4_priority_swap.yaml").read_text())

@@ -44,3 +44,33 @@ def test_cartesian_pose_task_converges():
     assert m["levels"]["pose"]["error_max"] > 0.2
     assert m["levels"]["pose"]["error_final"] < 1e-4
     assert m["levels"]["pose"]["priority_leak_max"] < 1e-9
+
+
+def test_orientation_jacobian_is_the_derivative_of_the_error():
+    """J_e = Jlog3(exp3(-e)) J_omega is d e / d q of e = log3(R R_d^T), also far from R_d
+    (review finding: J_omega alone was off by 0.1-0.6 at |e| ~ 0.8 rad)."""
+    from nscli.scenario import load_dict
+    from nscli.state import State
+
+    raw = yaml.safe_load((SCEN / "panda_task_switch.yaml").read_text())
+    raw.pop("schedule")
+    raw["tasks"][1]["target"] = [3.0, 0.4, 0.2]
+    raw["tasks"][1]["axes"] = ["rx", "rz"]
+    sc = load_dict(raw, "o.yaml", base=SCEN)
+    task = sc.tasks[1]
+    st = State(sc.robot, np.zeros(3))
+    rng = np.random.default_rng(4)
+    q = sc.q0 + rng.normal(size=7) * 0.3
+    st.update(0.0, q, np.zeros(7))
+    ev = task.evaluate(st)
+    assert np.linalg.norm(ev.error) > 0.3
+    fd = np.zeros_like(ev.J)
+    for k in range(7):
+        dq = np.zeros(7)
+        dq[k] = 1e-6
+        st.update(0.0, q + dq, np.zeros(7))
+        ep = task.evaluate(st).error
+        st.update(0.0, q - dq, np.zeros(7))
+        em = task.evaluate(st).error
+        fd[:, k] = (ep - em) / 2e-6
+    assert np.abs(ev.J - fd).max() < 1e-7

@@ -1,9 +1,14 @@
-"""Cartesian compliances of a frame: position, orientation and pose (axis subsets).
+r"""Cartesian compliances of a frame: position, orientation and pose (axis subsets).
 
 Coordinates are expressed in the world frame: the position of the frame origin, and
-for orientation the rotation vector e = log3(R R_d^T) (so that e' equals the world
-angular velocity for small errors). The Jacobian rows are those of the
-LOCAL_WORLD_ALIGNED frame Jacobian [linear; angular] selected by ``axes``.
+for orientation the rotation vector e = log3(R R_d^T). Position rows are those of the
+LOCAL_WORLD_ALIGNED frame Jacobian; orientation rows are the exact derivative of e,
+
+.. math::  \dot e = J_l^{-1}(e)\,(\omega - R R_d^T \omega_d),\qquad J_e = J_l^{-1}(e) J_\omega
+
+(J_l^{-1}(e) = Jlog3(exp3(-e)), tested against finite differences), so that F = -K e - D e'
+is the force of the potential V = 1/2 e^T K e for any K and axis subset (with J_omega
+alone that holds only for small errors or isotropic K).
 """
 
 from __future__ import annotations
@@ -40,28 +45,45 @@ class CartesianTask(Compliance):
         self.ang = self.rows[self.rows >= 3] - 3
         self.has_rot = len(self.ang) > 0
 
-    def jacobian(self, state: State) -> np.ndarray:
+    def geometric_jacobian(self, state: State) -> np.ndarray:
+        """Rows of the LOCAL_WORLD_ALIGNED frame Jacobian [v; omega] for ``axes``."""
         return state.frame_jacobian(self.frame_id)[self.rows]
+
+    def _orientation(self, state: State, ref_x: np.ndarray):
+        """(E = R R_d^T, e = log3(E), J_l^{-1}(e)) at the reference ref_x."""
+        Rd = rpy_matrix(self.reference_rpy(ref_x))
+        E = state.frame_rotation(self.frame_id) @ Rd.T
+        return E, pin.log3(E), pin.Jlog3(E.T)
+
+    def _jacobian(self, state: State, Ainv: np.ndarray | None) -> np.ndarray:
+        J6 = state.frame_jacobian(self.frame_id)
+        if Ainv is None:
+            return J6[self.rows]
+        return np.vstack([J6[self.lin], (Ainv @ J6[3:])[self.ang]])
+
+    def jacobian(self, state: State) -> np.ndarray:
+        """The task Jacobian: d x / d q of the task coordinates (orientation rows J_e)."""
+        Ainv = self._orientation(state, self.reference(state.t)[0])[2] if self.has_rot else None
+        return self._jacobian(state, Ainv)
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
-        J = self.jacobian(state)
         nl = len(self.lin)
         err = np.empty(self.dim)
         err[:nl] = state.frame_position(self.frame_id)[self.lin] - ref_x[:nl]
-        vdes = np.zeros(self.dim)
-        vdes[:nl] = ref_v[:nl]
+        Ainv = None
         if self.has_rot:
-            full = self.reference_rpy(ref_x)
-            Rd = rpy_matrix(full)
-            e = pin.log3(state.frame_rotation(self.frame_id) @ Rd.T)
+            E, e, Ainv = self._orientation(state, ref_x)
             err[nl:] = e[self.ang]
-            if np.any(ref_v[nl:]):
-                h = 1e-6
-                Rd2 = rpy_matrix(full + h * self.reference_rpy(ref_v))
-                vdes[nl:] = (pin.log3(Rd2 @ Rd.T) / h)[self.ang]
-        xdot = J @ state.v
-        F, V = self.force(err, xdot - vdes)
+        J = self._jacobian(state, Ainv)
+        xdot_err = J @ state.v
+        xdot_err[:nl] -= ref_v[:nl]
+        if self.has_rot and np.any(ref_v[nl:]):  # omega_d of the rpy reference, world frame
+            full = self.reference_rpy(ref_x)
+            h = 1e-6
+            w_d = pin.log3(rpy_matrix(full + h * self.reference_rpy(ref_v)) @ rpy_matrix(full).T) / h
+            xdot_err[nl:] -= (Ainv @ (E @ w_d))[self.ang]
+        F, V = self.force(err, xdot_err)
         return TaskEval(J, F, err, V)
 
     def reference_rpy(self, ref: np.ndarray) -> np.ndarray:

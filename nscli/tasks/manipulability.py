@@ -30,7 +30,7 @@ class Manipulability(UnilateralConstraint):
 
     def measure(self, state: State) -> tuple[float, np.ndarray]:
         """(w, dw/dq) at ``state``."""
-        Jt = self.of.jacobian(state)  # (m, n)
+        Jt = self.of.geometric_jacobian(state)  # (m, n), the rows its Hessian below differentiates
         A = Jt @ Jt.T
         det = float(np.linalg.det(A))
         w = float(np.sqrt(max(det, 0.0)))
