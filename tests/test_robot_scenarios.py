@@ -65,9 +65,10 @@ def test_baxter_hands():
     assert mc["levels"]["hands"]["time_in_contact_zone"] > 0.5  # the hands really met
     assert mc["torque_rate_violations"] == 0 < md["torque_rate_violations"]
     assert md["levels"]["hands"]["activation_switches"] > 10
-    # feasibility ratio r (2012 Fig. 8): the infeasible part is filtered out, not all of it
-    r = mc["levels"]["right_tcp"]["feasibility_ratio_min"]
-    assert 0.05 < r < 0.9
+    # feasibility ratio r = |tau_sec,proj| / |tau_sec| (2012 Fig. 8): the infeasible part is
+    # filtered out, not all of it; the classical projector cuts it almost entirely at times
+    assert 0.1 < mc["feasibility_ratio_min"] < 0.9
+    assert md["feasibility_ratio_min"] < mc["feasibility_ratio_min"]
 
 
 def test_panda_joint_limit():
