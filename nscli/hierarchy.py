@@ -80,11 +80,14 @@ def _pinv_t_times(J: np.ndarray, x: np.ndarray) -> np.ndarray:
 class Hierarchy:
     """A prioritized stack of tasks (one task per level) under a projector method."""
 
-    def __init__(self, tasks: list[Task], projector: Projector, dynamic: bool = True) -> None:
+    def __init__(self, tasks: list[Task], projector: Projector, dynamic: bool = True,
+                 levels: list[int] | None = None) -> None:
         self.tasks = tasks
         self.projector = projector
         self.dynamic = dynamic
         self.r = len(tasks)
+        #: level of each task (non-decreasing); tasks with equal numbers share a level
+        self.levels = list(range(1, self.r + 1)) if levels is None else list(levels)
 
     def evaluate(self, state: State) -> list[TaskEval]:
         return [t.evaluate(state) for t in self.tasks]
@@ -95,28 +98,41 @@ class Hierarchy:
     def full_stack(self) -> list[tuple[int, float]]:
         return [(i, 1.0) for i in range(self.r)]
 
+    def _entry_levels(self, stack) -> list[int]:
+        """Level of each stack entry: the tasks' levels for the fixed stack; under a schedule
+        every entry is a level of its own (shared levels and schedules are not combined)."""
+        return list(self.levels) if stack is None else list(range(len(stack)))
+
     def factors(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None = None):
         """Yield (entry, task index, presence, B, J~, gate, a) per stack entry (the algorithm above).
 
         ``stack`` lists (task index, presence p) from the highest level down (default: every
         task once, p = 1); an entry's direction activations are p a_k (:mod:`nscli.schedule`).
+        Tasks that share a level are projected by the same B (that of the level's start:
+        they do not project each other); their directions are locked one task after the
+        other, so the levels below see the span of all of them.
         """
         n = state.n
         L, Linv = self._metric(state)
         B = np.eye(n)
+        B_level = B
+        prev_level = None
+        lv = self._entry_levels(stack)
         stack = self.full_stack() if stack is None else stack
         last = len(stack) - 1
         for e, (i, p) in enumerate(stack):
             task, ev = self.tasks[i], evals[i]
+            if lv[e] != prev_level:
+                B_level, prev_level = B, lv[e]
             Jt = ev.J if Linv is None else ev.J @ Linv.T
             gate = self.projector.gate(task, ev)
             if e == last:  # nothing below: its directions lock nothing, no decomposition needed
-                yield e, i, p, B, Jt, gate, np.full(ev.J.shape[0], gate)
+                yield e, i, p, B_level, Jt, gate, np.full(ev.J.shape[0], gate)
                 break
             sigma, V = _directions(Jt @ B)
             a = self.projector.direction_activation(sigma) * gate
             a[sigma == 0.0] = 0.0
-            yield e, i, p, B, Jt, gate, a
+            yield e, i, p, B_level, Jt, gate, a
             c = 1.0 - np.sqrt(np.clip(1.0 - p * a, 0.0, 1.0))
             if np.any(c):
                 B = B - ((B @ V) * c) @ V.T
@@ -125,6 +141,7 @@ class Hierarchy:
         """Torques and diagnostics per *task* (a task standing twice in the stack sums)."""
         r, n = self.r, state.n
         L, _ = self._metric(state)
+        given = stack
         stack = self.full_stack() if stack is None else stack
         m = len(stack)
         ent_t = np.zeros((m, n))  # per stack entry, tilde coordinates
@@ -133,7 +150,7 @@ class Hierarchy:
         act_min = np.zeros(r)
         raw = np.zeros((r, n))
         primary: dict[int, tuple[int, float]] = {}
-        for e, i, p, B, Jt, g, a in self.factors(state, evals, stack):
+        for e, i, p, B, Jt, g, a in self.factors(state, evals, given):
             f = Jt.T @ evals[i].F
             ent_t[e] = p * (B @ (B.T @ f))
             Jts[i] = Jt
@@ -153,12 +170,16 @@ class Hierarchy:
         below = np.cumsum(ent[::-1], axis=0)[::-1]
         leak_acc = np.zeros(r)
         leak_force = np.zeros(r)
+        lv = self._entry_levels(given)
         for i, (e, _) in primary.items():
-            if e + 1 >= m:
+            f0 = e + 1  # first entry on a lower level
+            while f0 < m and lv[f0] == lv[e]:
+                f0 += 1
+            if f0 >= m:
                 continue
             J = evals[i].J
-            bt, bq = below_t[e + 1], below[e + 1]
-            own = [f for f in range(e + 1, m) if stack[f][0] == i]  # its other copy (during a move)
+            bt, bq = below_t[f0], below[f0]
+            own = [f for f in range(f0, m) if stack[f][0] == i]  # its other copy (during a move)
             if own:
                 bt = bt - ent_t[own].sum(axis=0)
                 bq = bq - ent[own].sum(axis=0)

@@ -83,9 +83,12 @@ def compute(res: RunResult) -> dict[str, Any]:
     out["torque_rate_violations"] = int(np.sum(jump / dt > sc.metrics.torque_rate_limit))
     out["torque_max"] = _max(np.abs(s.tau)) if N else None
     out["torque_saturation_steps"] = int(np.sum(s.saturated))
+    lvl = sc.levels or list(range(1, len(sc.tasks) + 1))
+    top_level = min(lvl)
     if sc.schedule is None:
-        lower = s.tau_levels[:, 1:].sum(axis=1)  # (N, n) all levels below the first, projected
-        raw_lower = s.tau_raw[:, 1:].sum(axis=1)
+        below1 = [i for i, lv in enumerate(lvl) if lv > top_level]
+        lower = s.tau_levels[:, below1].sum(axis=1)  # (N, n) all levels below the first, projected
+        raw_lower = s.tau_raw[:, below1].sum(axis=1)
     else:  # the task on level 1 changes: take it out step by step
         rows = np.arange(N)
         lower = s.tau_levels.sum(axis=1) - s.tau_levels[rows, s.top]
@@ -100,19 +103,18 @@ def compute(res: RunResult) -> dict[str, Any]:
         out["tau_mu_power_max"] = _max(power)
         out["tau_mu_max"] = _max(np.abs(s.tau_mu))
     levels: dict[str, Any] = {}
-    r = len(sc.tasks)
     for i, task in enumerate(sc.tasks):
-        L: dict[str, Any] = {"level": i + 1, "kind": task.kind}
+        L: dict[str, Any] = {"level": lvl[i], "kind": task.kind}
         full = (s.act_min[:, i] >= FULL) & (s.gate[:, i] >= FULL)
         trans = (s.gate[:, i] > 0.0) & ~full
-        if i < r - 1 or sc.schedule is not None:  # under a schedule any task may be above others
+        if lvl[i] < max(lvl) or sc.schedule is not None:  # under a schedule any task may be above others
             L["priority_leak_max"] = _max(s.leak_acc[:, i])
             L["priority_leak_max_full"] = _max(s.leak_acc[full, i])
             L["priority_leak_max_transition"] = _max(s.leak_acc[trans, i])
             L["priority_leak_force_max"] = _max(s.leak_force[:, i])
             L["priority_leak_force_max_full"] = _max(s.leak_force[full, i])
             L["time_fully_active"] = float(np.sum(full) * dt)
-        if i > 0 or sc.schedule is not None:
+        if lvl[i] > top_level or sc.schedule is not None:
             raw = np.linalg.norm(s.tau_raw[:, i], axis=1)
             proj = np.linalg.norm(s.tau_levels[:, i], axis=1)
             good = raw > 1e-9 * max(float(raw.max()) if N else 0.0, 1e-300)

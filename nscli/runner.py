@@ -92,7 +92,8 @@ class Controller:
 
     def __init__(self, sc: Scenario) -> None:
         self.sc = sc
-        self.hierarchy = Hierarchy(sc.tasks, sc.projector.build(), dynamic=sc.projector.weighting == "dynamic")
+        self.hierarchy = Hierarchy(sc.tasks, sc.projector.build(), dynamic=sc.projector.weighting == "dynamic",
+                                   levels=sc.levels)
         self.regular = [i for i, t in enumerate(sc.tasks) if not t.is_constraint]
         self.energies = len(self.regular) >= 1 and sc.schedule is None  # 2013 energies need a fixed stack
         self.comp = sc.controller.coriolis_compensation

@@ -41,7 +41,7 @@ KIND_AXES = {
     "cartesian_orientation": ORIENTATION_AXES,
     "cartesian_pose": POSITION_AXES + ORIENTATION_AXES,
 }
-COMMON_TASK_KEYS = {"name", "kind", "stiffness", "damping"}
+COMMON_TASK_KEYS = {"name", "kind", "stiffness", "damping", "level"}
 TASK_KEYS = {
     "cartesian_position": {"frame", "axes", "target", "trajectory"},
     "cartesian_orientation": {"frame", "axes", "target", "trajectory"},
@@ -113,6 +113,7 @@ class Scenario:
     resolved: dict[str, Any]
     world: list[Obstacle] = field(default_factory=list)
     schedule: Schedule | None = None
+    levels: list[int] = field(default_factory=list)  # level of each task; equal numbers share a level
 
     @property
     def method(self) -> str:
@@ -338,10 +339,30 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
     tasks = _tasks(rd, top, robot, shape, world)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
+    levels = _levels(rd, top["tasks"])
     schedule = _schedule(rd, top, tasks, proj, sim)
+    if schedule is not None and len(set(levels)) < len(levels):
+        rd.fail("schedule", "tasks sharing a level (`level:`) cannot be combined with a schedule yet")
     if schedule is not None and controller.coriolis_compensation:
         rd.fail("controller.coriolis_compensation", "cannot be combined with a `schedule` (2013 assumes a fixed hierarchy)")
-    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule)
+    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
+                    levels)
+
+
+def _levels(rd: _Reader, items: list) -> list[int]:
+    """Level of each task: `level: N` (tasks with equal N share a level), else the next one."""
+    out: list[int] = []
+    for i, node in enumerate(items):
+        prev = out[-1] if out else 0
+        if "level" in node:
+            lv = node["level"]
+            if not isinstance(lv, int) or isinstance(lv, bool) or lv < max(prev, 1):
+                rd.fail(f"tasks[{i}].level", f"must be an integer >= {max(prev, 1)} (tasks are listed in priority "
+                                             f"order; equal numbers share a level), got {lv!r}")
+            out.append(lv)
+        else:
+            out.append(prev + 1)
+    return out
 
 
 def _schedule(rd: _Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, sim: SimSpec) -> Schedule | None:
