@@ -3,7 +3,8 @@
 The *floor* loop does what every torque controller on this simulator must: read the
 joint state from PyBullet, one Pinocchio ``computeAllTerms``, a gravity-compensated PD
 on the initial posture, set the torques and step the simulation. The *full* loop is
-``nscli``'s own (:func:`nscli.runner.simulate`), timed per phase. Both run in one
+``nscli``'s own (:func:`nscli.runner.simulate`), timed per phase (the level energies,
+computed for all steps after the loop, are added to ``recording`` per step). Both run in one
 process on the same robot, interleaved (floor, full, floor, full, ...), so that load
 from elsewhere on the machine hits both alike; medians are over all steps of all rounds.
 """
@@ -78,7 +79,9 @@ def bench(sc: Scenario, rounds: int = 3) -> BenchResult:
     for _ in range(rounds):
         floor.append(floor_loop(sc, steps))
         res = simulate(sc)
-        ph = res.series.phase_ns
+        ph = res.series.phase_ns.astype(float)
+        post = res.post_ns / max(len(ph), 1)  # energies computed after the loop, per step
+        ph[:, PHASES.index("recording")] += post
         full.append(ph.sum(axis=1))
         phases.append(ph)
     f = np.concatenate(floor) / 1e3

@@ -106,3 +106,60 @@ def tau_mu(dec: Decomposition, dec_plus: Decomposition, dec_minus: Decomposition
             acc += dec.Lam[i] @ (blk @ vs[j])
         tau += Jb_i.T @ acc
     return tau
+
+
+def kinetic_energies_batch(M: np.ndarray, Js: list[np.ndarray], v: np.ndarray) -> np.ndarray:
+    """The level kinetic energies 1/2 v_i^T Lambda_i v_i of :func:`kinetic_energies`
+    for N steps at once: M (N, n, n), Js[i] (N, m_i, n), v (N, n) -> (N, r).
+
+    With p_i = Z_i M q' the energy of level i >= 2 is 1/2 p_i^T (Z_i M Z_i^T)^-1 p_i; the
+    lowest level's is the remainder 1/2 q'^T M q' - sum of the others (the energies of the
+    block-diagonal Lambda add up to the total, eq. (16)), so no null space basis is needed.
+    Steps where a level is singular give nan.
+    """
+    N, n, _ = M.shape
+    r = len(Js)
+    out = np.full((N, r), np.nan)
+    with np.errstate(all="ignore"):
+        try:
+            Minv = np.linalg.inv(M)
+        except np.linalg.LinAlgError:
+            return out
+        total = 0.5 * np.einsum("ki,kij,kj->k", v, M, v)
+        Mv = np.einsum("kij,kj->ki", M, v)
+        acc = np.zeros(N)
+        for i in range(r - 1 if r > 1 else 1):
+            J = Js[i]
+            if i == 0:
+                A = J @ Minv @ np.swapaxes(J, 1, 2)  # (N, m, m) = Lambda_1^-1
+                x = np.einsum("kij,kj->ki", J, v)
+            else:
+                Ja = np.concatenate(Js[:i], axis=1)  # (N, ma, n)
+                JaT = np.swapaxes(Ja, 1, 2)
+                G = Ja @ Minv @ JaT
+                Na = np.eye(n)[None] - JaT @ _bsolve(G, Ja @ Minv)  # eq. (10)
+                Z = J @ Minv @ Na  # eq. (13)
+                A = Z @ M @ np.swapaxes(Z, 1, 2)  # Lambda_i
+                x = np.einsum("kij,kj->ki", Z, Mv)  # Z M q'
+                A = _binv(A)  # the energy is 1/2 x^T Lambda_i^-1 x
+            e = 0.5 * np.einsum("ki,ki->k", x, _bsolve(A, x[..., None])[..., 0]) if i == 0 else \
+                0.5 * np.einsum("ki,kij,kj->k", x, A, x)
+            out[:, i] = e
+            acc += e
+        if r > 1:
+            out[:, r - 1] = total - acc
+    return out
+
+
+def _binv(A: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return np.full_like(A, np.nan)
+
+
+def _bsolve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(A, B)
+    except np.linalg.LinAlgError:
+        return np.full(np.broadcast_shapes(A.shape[:-1] + (B.shape[-1],), B.shape), np.nan)

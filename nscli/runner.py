@@ -72,6 +72,7 @@ class RunResult:
     diverged_at: float | None = None
     diverged_reason: str | None = None
     wall_s: float = 0.0
+    post_ns: int = 0  # after the loop: the level energies of all steps (recording, amortized by nscli bench)
     info: dict = field(default_factory=dict)
 
 
@@ -134,6 +135,9 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     vmax = sc.sim.max_joint_velocity
     effort = sc.robot.effort if sc.sim.torque_limits else None
     result = RunResult(sc, ser)
+    energies = None
+    if ctl.energies:  # M and the regular levels' Jacobians per step, for the 2013 level energies
+        energies = (np.zeros((N, n, n)), [np.zeros((N, sc.tasks[i].dim, n)) for i in regular])
     perf = time.perf_counter_ns
     wall0 = time.perf_counter()
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
@@ -186,12 +190,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 tau = tau + tmu
                 ser.tau_mu[k] = tmu
             c4 = perf()
-            ser.step_ns[k] = c4 - t0  # controller compute; energies below are diagnostics
-            if dec is None and ctl.energies:
-                try:
-                    dec = ctl._decomposition(state)
-                except np.linalg.LinAlgError:
-                    dec = None
+            ser.step_ns[k] = c4 - t0  # controller compute
             if not np.all(np.isfinite(tau)):
                 result.diverged, result.diverged_at, result.diverged_reason = True, t, "non-finite commanded torque"
                 break
@@ -215,8 +214,10 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 if ev.points is not None:
                     ser.points[k, i] = ev.points
                     ser.distance[k, i] = ev.distance
-            if dec is not None:
-                ser.kinetic[k, regular] = compensation.kinetic_energies(dec, v)
+            if energies is not None:  # the level energies are computed after the loop, all steps at once
+                energies[0][k] = state.M
+                for j, i in enumerate(regular):
+                    energies[1][j][k] = evals[i].J
             c5 = perf()
             if effort is not None:
                 applied = np.clip(tau, -effort, effort)
@@ -228,6 +229,11 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
             ph[k] = (t0 - c0, c1 - t0, c2 - c1 - dist_ns, dist_ns, c3 - c2, c4 - c3, c5 - c4, c6 - c5)
         else:
             k = N
+    if energies is not None and k > 0:
+        p0 = perf()
+        ser.kinetic[:k, regular] = compensation.kinetic_energies_batch(
+            energies[0][:k], [J[:k] for J in energies[1]], ser.v[:k])
+        result.post_ns = perf() - p0
     result.wall_s = time.perf_counter() - wall0
     if k < N:
         result.series = ser.truncate(k)
