@@ -37,8 +37,13 @@ class Decomposition(NamedTuple):
 
 
 def decompose(M: np.ndarray, Js: list[np.ndarray]) -> Decomposition:
-    """The 2013 coordinates for the level Jacobians ``Js`` (priority order) at inertia M."""
-    n = M.shape[0]
+    """The 2013 coordinates for the level Jacobians ``Js`` (priority order) at inertia M.
+
+    Works on one configuration (M (n, n), Js[i] (m_i, n)) or on a stack of B of them
+    (M (B, n, n), Js[i] (B, m_i, n)); the rank of the last null space is taken from the
+    first of the stack.
+    """
+    n = M.shape[-1]
     Minv = np.linalg.inv(M)
     r = len(Js)
     X: list[np.ndarray] = []
@@ -47,24 +52,34 @@ def decompose(M: np.ndarray, Js: list[np.ndarray]) -> Decomposition:
     for i in range(r):
         if i == 0:
             J1 = Js[0]
-            Lam1 = np.linalg.inv(J1 @ Minv @ J1.T)
-            X.append(Minv @ J1.T @ Lam1)  # J_1^{M+}
+            Lam1 = np.linalg.inv(J1 @ Minv @ _T(J1))
+            X.append(Minv @ _T(J1) @ Lam1)  # J_1^{M+}
             Jb.append(J1)
             Lam.append(Lam1)
             continue
-        Ja = np.vstack(Js[:i])
+        Ja = np.concatenate(Js[:i], axis=-2)
         if i < r - 1:
-            Na = np.eye(n) - Ja.T @ np.linalg.solve(Ja @ Minv @ Ja.T, Ja @ Minv)  # eq. (10)
+            Na = np.eye(n) - _T(Ja) @ np.linalg.solve(Ja @ Minv @ _T(Ja), Ja @ Minv)  # eq. (10)
             Z = Js[i] @ Minv @ Na  # eq. (13)
         else:
             _, S, Vt = np.linalg.svd(Ja)
-            rank = int(np.sum(S > 1e-12 * max(S.max(), 1.0)))
-            Z = Vt[rank:]  # Z_r = V_{r-1}^T
-        Li = Z @ M @ Z.T  # eq. (18)
-        X.append(Z.T)
+            S0 = S.reshape(-1, S.shape[-1])[0]
+            rank = int(np.sum(S0 > 1e-12 * max(S0.max(), 1.0)))
+            Z = Vt[..., rank:, :]  # Z_r = V_{r-1}^T
+        Li = Z @ M @ _T(Z)  # eq. (18)
+        X.append(_T(Z))
         Jb.append(np.linalg.solve(Li, Z @ M))  # eq. (5)
         Lam.append(Li)
     return Decomposition(X, Jb, Lam)
+
+
+def _T(A: np.ndarray) -> np.ndarray:
+    return np.swapaxes(A, -1, -2)
+
+
+def split(dec: Decomposition, k: int) -> Decomposition:
+    """Configuration k of a stacked decomposition."""
+    return Decomposition([x[k] for x in dec.X], [j[k] for j in dec.Jbar], [lam[k] for lam in dec.Lam])
 
 
 def kinetic_energies(dec: Decomposition, v: np.ndarray) -> np.ndarray:

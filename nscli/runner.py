@@ -103,18 +103,23 @@ class Controller:
             self.state_p = State(sc.robot, g)
             self.state_m = State(sc.robot, g)
 
-    def _decomposition(self, state: State) -> compensation.Decomposition:
-        Js = [self.sc.tasks[i].jacobian(state) for i in self.regular]  # type: ignore[attr-defined]
-        return compensation.decompose(state.M, Js)
+    def tau_mu(self, state: State) -> np.ndarray:
+        """tau_mu of 2013 eq. (22); the decompositions at q and q +- h q'/|q'| in one stacked call.
 
-    def tau_mu(self, state: State, dec: compensation.Decomposition) -> np.ndarray:
+        Raises LinAlgError where a level is singular (2013 assumes full-rank levels).
+        """
         speed = float(np.linalg.norm(state.v))
         if speed == 0.0:
             return np.zeros(state.n)
         u = state.v / speed
-        self.state_p.update(state.t, state.q + FD_STEP * u, state.v, kinematics_only=True)
-        self.state_m.update(state.t, state.q - FD_STEP * u, state.v, kinematics_only=True)
-        return compensation.tau_mu(dec, self._decomposition(self.state_p), self._decomposition(self.state_m),
+        sp, sm = self.state_p, self.state_m
+        sp.update(state.t, state.q + FD_STEP * u, state.v, kinematics_only=True)
+        sm.update(state.t, state.q - FD_STEP * u, state.v, kinematics_only=True)
+        tasks = [self.sc.tasks[i] for i in self.regular]
+        Ms = np.stack([state.M, sp.M, sm.M])
+        Js = [np.stack([t.jacobian(state), t.jacobian(sp), t.jacobian(sm)]) for t in tasks]  # type: ignore[attr-defined]
+        dec = compensation.decompose(Ms, Js)
+        return compensation.tau_mu(compensation.split(dec, 0), compensation.split(dec, 1), compensation.split(dec, 2),
                                    FD_STEP, state.M, state.C, state.v)
 
 
@@ -178,15 +183,13 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
             if gcomp:
                 tau = tau + state.g
             c3 = perf()
-            dec = None
             if ctl.comp:
                 try:
-                    dec = ctl._decomposition(state)
+                    tmu = ctl.tau_mu(state)
                 except np.linalg.LinAlgError:
                     result.diverged, result.diverged_at = True, t
                     result.diverged_reason = "tau_mu needs full-rank levels (2013, Sec. V); a level Jacobian is singular"
                     break
-                tmu = ctl.tau_mu(state, dec)
                 tau = tau + tmu
                 ser.tau_mu[k] = tmu
             c4 = perf()
