@@ -2,23 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-
-from nscli import metrics
-from nscli.runner import simulate
-from nscli.scenario import load_scenario
-
-SCEN = Path(__file__).resolve().parent.parent / "scenarios"
-
-
-def run(name, **overrides):
-    sc = load_scenario(SCEN / f"{name}.yaml", overrides)
-    res = simulate(sc)
-    assert not res.diverged, res.diverged_reason
-    return res, metrics.compute(res)
+from scenario_runs import run
 
 
 @pytest.fixture(scope="module")
