@@ -22,11 +22,9 @@ through eq. (20): ``N'_max = tau_rate_max / |z_rate * tau_sec|``.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 SHAPES = ("cubic", "linear")
-BINARY = "binary"
 
 
 class Activation(NamedTuple):
@@ -100,7 +98,3 @@ def from_n_max(
         return Activation(start, start + width, shape)
     assert full is not None
     return Activation(full - width, full, shape)
-
-
-def is_finite(x: float) -> bool:
-    return math.isfinite(x)

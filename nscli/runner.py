@@ -25,7 +25,6 @@ from .hierarchy import Hierarchy
 from .plant import Plant
 from .scenario import Scenario
 from .state import State
-from .tasks.base import Compliance
 
 FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
@@ -252,4 +251,4 @@ def _diverged(q: np.ndarray, v: np.ndarray, vmax: float) -> str | None:
     return None
 
 
-__all__ = ["Compliance", "Controller", "RunResult", "Series", "simulate"]
+__all__ = ["PHASES", "Controller", "RunResult", "Series", "simulate"]

@@ -33,10 +33,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from .activation import shape_value
-from .trajectory import Reference
 
 KINDS = ("activate", "deactivate", "swap", "move", "set")
 
@@ -226,9 +223,3 @@ class Schedule:
     def _first_set(self, ti: int) -> Event:
         return next(e for e in self.events if e.kind == "set" and e.tasks[0] == ti)
 
-    def windows(self) -> list[tuple[float, float]]:
-        return [(e.at, e.end if self.continuous else e.at) for e in self.events]
-
-
-def constant(value) -> Reference:
-    return Reference.constant(np.asarray(value, dtype=float))

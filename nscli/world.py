@@ -27,7 +27,3 @@ class Obstacle:
         """(R, p, p') at time t."""
         p, v = self.position(t)
         return self.R, p, v
-
-    @property
-    def moving(self) -> bool:
-        return self.position.kind != "constant"
