@@ -92,3 +92,40 @@ def bench(sc: Scenario, rounds: int = 3) -> BenchResult:
         float(np.median(f)), float(np.percentile(f, 90)), float(np.median(u)), float(np.percentile(u, 90)),
         {p: float(np.median(P[:, i])) for i, p in enumerate(PHASES)},
     )
+
+
+SCALING_ROBOTS = ("planar3", "panda", "baxter")
+
+
+def scaling_scenario(robot: str, levels: int, duration: float) -> Scenario:
+    """A synthetic stack on ``robot``: a TCP position task, then 1-D joint tasks, then a
+    posture, ``levels`` levels in all (the cost of the hierarchy vs its depth and the DOF)."""
+    from .robot import RobotModel, available_robots, load_robot_spec
+    from .scenario import load_dict
+
+    rm = RobotModel(load_robot_spec(available_robots()[robot]))
+    frame = next(a for a in rm.spec.frames if "tcp" in a)
+    q0 = rm.default_posture()
+    tasks: list[dict] = []
+    if levels >= 1:
+        tasks.append({"name": "tcp", "kind": "cartesian_position", "frame": frame, "stiffness": 200, "damping": 20,
+                      "target": [0.0, 0.0, 0.0]})
+    for k in range(max(0, levels - 2)):
+        j = rm.joint_names[k % rm.nv]
+        tasks.append({"name": f"joint{k}", "kind": "joint", "joints": [j], "stiffness": 20, "damping": 2,
+                      "target": [float(q0[k % rm.nv])]})
+    if levels >= 2:
+        tasks.append({"name": "posture", "kind": "joint", "stiffness": 5, "damping": 1, "target": q0.tolist()})
+    raw = {"schema": 1, "name": f"{robot}_L{levels}", "robot": {"name": robot}, "sim": {"duration": duration},
+           "tasks": tasks}
+    # hold the TCP where it starts
+    m = rm.model
+    d = m.createData()
+    pin.framesForwardKinematics(m, d, q0)
+    raw["tasks"][0]["target"] = d.oMf[rm.frame_id(frame)].translation.tolist()
+    return load_dict(raw, f"<scaling {robot} {levels}>")
+
+
+def scaling(duration: float = 0.5, rounds: int = 1, max_levels: int = 5) -> list[BenchResult]:
+    """us/step for 1..max_levels levels on planar3 (3 DOF), panda (7) and baxter (14)."""
+    return [bench(scaling_scenario(rb, L, duration), rounds) for rb in SCALING_ROBOTS for L in range(1, max_levels + 1)]

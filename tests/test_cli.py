@@ -135,3 +135,15 @@ def test_deterministic_bitwise(tmp_path):
     a = pd.read_parquet(tmp_path / "0" / "planar3_singularity" / "continuous" / "timeseries.parquet").drop(columns="step_time_us")
     b = pd.read_parquet(tmp_path / "1" / "planar3_singularity" / "continuous" / "timeseries.parquet").drop(columns="step_time_us")
     pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_bench_json_runs(tmp_path):
+    """The benchmark command runs and reports what it promises (no timing is asserted)."""
+    r = invoke("bench", SCEN / "slider_wall.yaml", "--duration", 0.05, "--rounds", 1, "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output[r.output.index("{"):])
+    d = doc["slider_wall"]
+    assert d["steps"] == 50 and d["floor_us"] > 0 and d["full_us"] > 0
+    assert d["ratio"] == pytest.approx(d["full_us"] / d["floor_us"])
+    assert set(d["phases_us"]) == {"state", "model", "tasks", "distances", "projection", "compensation",
+                                   "recording", "plant"}

@@ -9,6 +9,7 @@ import click
 from rich.table import Table
 
 from ..bench import bench
+from ..bench import scaling as run_scaling
 from ..scenario import load_scenario
 from . import report
 from .options import duration_option
@@ -22,7 +23,9 @@ DEFAULT = ["scenarios/planar4_sim1.yaml", "scenarios/panda_table.yaml"]
 @click.option("--rounds", type=click.IntRange(min=1), default=3, show_default=True,
               help="Interleaved floor/full rounds per scenario.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of tables.")
-def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, as_json: bool) -> None:
+@click.option("--scaling", is_flag=True,
+              help="Instead of scenarios: us/step vs 1..5 levels on planar3, panda and baxter (synthetic stacks).")
+def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, as_json: bool, scaling: bool) -> None:
     """Time the nscli control step against the floor loop (PyBullet step + state read +
     Pinocchio terms + gravity PD), interleaved in one process.
 
@@ -34,11 +37,15 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
     Example:
       nscli bench --duration 2
       nscli bench scenarios/baxter_hands.yaml --json
+      nscli bench --scaling
     """
-    paths = list(scenarios) or [Path(p) for p in DEFAULT]
-    over = {"sim.duration": duration} if duration else {}
-    loaded = [load_scenario(p, over) for p in paths]
-    results = {sc.name: bench(sc, rounds).as_dict(sc.sim.dt) for sc in loaded}
+    if scaling:
+        results = {r.scenario: r.as_dict(1e-3) for r in run_scaling(duration or 0.5, rounds)}
+    else:
+        paths = list(scenarios) or [Path(p) for p in DEFAULT]
+        over = {"sim.duration": duration} if duration else {}
+        loaded = [load_scenario(p, over) for p in paths]
+        results = {sc.name: bench(sc, rounds).as_dict(sc.sim.dt) for sc in loaded}
     if as_json:
         click.echo(json.dumps(results, indent=2))
         return
