@@ -155,12 +155,15 @@ def _events(res: RunResult, jump: np.ndarray) -> list[dict[str, Any]]:
     dt = sc.sim.dt
     t = s.t
     tol = sc.metrics.settle_tol
-    evs = sc.schedule.events  # type: ignore[union-attr]
+    sch = sc.schedule
+    evs = sch.events  # type: ignore[union-attr]
+    starts = sch.start  # type: ignore[union-attr]  # actual start times (inf: never happened)
     t_end = float(t[-1]) + dt if t.size else 0.0
     out = []
     for k, e in enumerate(evs):
-        w0, w1 = e.at, e.at + max(e.over, dt)
-        nxt = evs[k + 1].at if k + 1 < len(evs) else t_end
+        at = starts[k]
+        w0, w1 = at, at + max(e.over, dt)
+        nxt = min(starts[k + 1], t_end) if k + 1 < len(evs) else t_end
         tj = t[1:]
         in_jump = (tj >= w0) & (tj <= w1 + 0.5 * dt)
         jw = jump[in_jump] if jump.size else np.zeros(0)
@@ -176,7 +179,8 @@ def _events(res: RunResult, jump: np.ndarray) -> list[dict[str, Any]]:
                 above = np.nonzero(err >= tol)[0]
                 settle = 0.0 if above.size == 0 else float(ta[above[-1] + 1] - w1)
         out.append({
-            "index": e.index, "kind": e.kind, "tasks": names, "at": e.at, "over": e.over,
+            "index": e.index, "kind": e.kind, "tasks": names, "at": _f(at), "over": e.over,
+            "triggered": e.when is not None,
             "torque_jump_max": _max(jw) or 0.0,
             "torque_rate_violations": int(np.sum(jw / dt > sc.metrics.torque_rate_limit)),
             "priority_leak_max_during": _max(s.leak_acc[during]) if np.any(during) else None,

@@ -135,6 +135,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp)
     regular = ctl.regular
     sched = sc.schedule
+    if sched is not None:
+        sched.reset()
     gcomp = sc.controller.gravity_compensation
     vmax = sc.sim.max_joint_velocity
     effort = sc.robot.effort if sc.sim.torque_limits else None
@@ -164,6 +166,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
             state.update(t, q, v)
             stack = None
             if sched is not None:
+                if k > 0:  # triggers see the previous step (causal)
+                    sched.observe(t, ser.gate[k - 1], ser.z[k - 1])
                 sched.apply_parameters(t)
                 stack = sched.stack(t)
             c1 = perf()

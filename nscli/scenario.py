@@ -378,12 +378,30 @@ def _schedule(rd: _Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, si
         path = f"schedule[{k}]"
         if not isinstance(node, dict):
             rd.fail(path, f"must be a mapping: at, over and one of {list(actions)}")
-        rd.mapping(node, path, {"at", "over", *actions})
+        rd.mapping(node, path, {"at", "when", "over", *actions})
         act = [a for a in actions if a in node]
         if len(act) != 1:
             rd.fail(path, f"give exactly one of {list(actions)}")
         kind = act[0]
-        at = rd.number(node, "at", path, nonneg=True)
+        if ("at" in node) == ("when" in node):
+            rd.fail(path, "give exactly one of `at` (a time [s]) or `when` (a condition, e.g. "
+                          "{task: table_avoidance, activation_above: 0.5})")
+        when = None
+        if "when" in node:
+            wp = f"{path}.when"
+            conds = ("activation_above", "activation_below", "z_above", "z_below")
+            w = rd.mapping(node["when"], wp, {"task", *conds})
+            wname = rd.string(w, "task", wp)
+            if wname not in names:
+                rd.fail(f"{wp}.task", f"{wname!r} is not a task of this scenario; {did_you_mean(wname, names)}")
+            given = [c for c in conds if c in w]
+            if len(given) != 1:
+                rd.fail(wp, f"give exactly one of {list(conds)}")
+            quantity, op = given[0].split("_")
+            when = (names.index(wname), quantity, op, rd.number(w, given[0], wp))
+            at = float("nan")
+        else:
+            at = rd.number(node, "at", path, nonneg=True)
         over = rd.number(node, "over", path, 0.0, nonneg=True)
         val = node[kind]
 
@@ -420,10 +438,10 @@ def _schedule(rd: _Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, si
                     changes[g] = rd.gains(m, g, f"{path}.set", task.dim)
             if not changes:
                 rd.fail(f"{path}.set", "give at least one of target, stiffness, damping")
-        if events and at < events[-1].end - 1e-12:
+        if events and when is None and events[-1].when is None and at < events[-1].end - 1e-12:
             rd.fail(f"{path}.at", f"starts at {at:g} s, inside the window of schedule[{k - 1}] (until {events[-1].end:g} s); "
                                   "events must come in time order without overlapping")
-        events.append(Event(k, kind, at, over, idx, level, changes))
+        events.append(Event(k, kind, at, over, idx, level, changes, when))
     try:
         sched = Schedule(events, len(tasks), proj.method == "continuous", proj.shape, tasks)
     except ScheduleError as exc:

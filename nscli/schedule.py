@@ -31,6 +31,7 @@ Windows must not overlap (checked when the scenario is loaded).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from .activation import shape_value
@@ -47,10 +48,19 @@ class Event:
     tasks: tuple[int, ...]  # affected task indices (activate/deactivate/set: one; swap: two)
     level: int | None = None  # move: new level, 0-based in the present stack
     changes: dict = field(default_factory=dict)  # set: {"target": Reference, "stiffness": arr, "damping": arr}
+    #: instead of a time: (task index, "activation" | "z", "above" | "below", value)
+    when: tuple | None = None
 
     @property
     def end(self) -> float:
+        """End of the window of a timed event as declared (nan for a triggered one)."""
         return self.at + self.over
+
+    def holds(self, gate: np.ndarray, z: np.ndarray) -> bool:
+        """Does the trigger condition hold for the recorded activations / z of a step?"""
+        i, quantity, op, value = self.when  # type: ignore[misc]
+        x = float(gate[i] if quantity == "activation" else z[i])
+        return x > value if op == "above" else x < value
 
 
 class ScheduleError(ValueError):
@@ -83,7 +93,7 @@ class Schedule:
     """The stack (task index, presence) at any time, and the time-varying task parameters."""
 
     def __init__(self, events: list[Event], ntasks: int, continuous: bool, shape: str, tasks) -> None:
-        self.events = sorted(events, key=lambda e: e.at)
+        self.events = sorted(events, key=lambda e: e.index)  # in the order declared (= time order)
         self.n = ntasks
         self.continuous = continuous
         self.shape = shape
@@ -100,13 +110,51 @@ class Schedule:
             self._check(self.orders[-1], e)
             self.orders.append(self._apply(self.orders[-1], e))
         self._gains = self._gain_tables()
+        self.reset()
+
+    # --- start times --------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget triggered start times (a new run). Timed events before any triggered one
+        start at their ``at``; the others are decided by :meth:`observe` during the run."""
+        self.start: list[float] = []
+        dynamic = False
+        for e in self.events:
+            dynamic = dynamic or e.when is not None
+            self.start.append(math.inf if dynamic else e.at)
+
+    def end(self, k: int) -> float:
+        """End of the window of the k-th event (its start for instantaneous transitions)."""
+        e = self.events[k]
+        return self.start[k] + (e.over if self.continuous else 0.0)
+
+    def observe(self, t: float, gate: np.ndarray, z: np.ndarray) -> None:
+        """Decide the next undecided start from the previous step's activations / z.
+
+        Events happen one after the other: a timed event starts at max(at, end of the
+        previous window); a triggered one at the first step after that end where its
+        condition holds.
+        """
+        for k, e in enumerate(self.events):
+            if self.start[k] != math.inf:
+                continue
+            ready = self.end(k - 1) if k > 0 else 0.0
+            if t < ready:
+                return
+            if e.when is None:
+                begin = max(e.at, ready)
+                if t >= begin:
+                    self.start[k] = begin
+            elif e.holds(gate, z):
+                self.start[k] = t
+            return
 
     # --- event variable -----------------------------------------------------------------
     def progress(self, e: Event, t: float) -> tuple[float, float]:
         """(s, ds/dt) of event e at time t."""
+        at = self.start[self.events.index(e)]
         if not self.continuous or e.over <= 0.0:
-            return (1.0, 0.0) if t >= e.at else (0.0, 0.0)
-        u = (t - e.at) / e.over
+            return (1.0, 0.0) if t >= at else (0.0, 0.0)
+        u = (t - at) / e.over
         if u <= 0.0:
             return 0.0, 0.0
         if u >= 1.0:
@@ -153,10 +201,10 @@ class Schedule:
     def stack(self, t: float) -> list[tuple[int, float]]:
         """(task index, presence) from the highest level down, at time t."""
         k = 0
-        while k < len(self.events) and t >= (self.events[k].end if self.continuous else self.events[k].at):
+        while k < len(self.events) and t >= self.end(k):
             k += 1
         base = self.orders[k]
-        if k < len(self.events) and self.continuous and t >= self.events[k].at:
+        if k < len(self.events) and self.continuous and t >= self.start[k]:
             e = self.events[k]
             s, _ = self.progress(e, t)
             return [(i, p) for i, p in self._transition(base, self.orders[k + 1], e, s) if p > 0.0]
@@ -208,7 +256,7 @@ class Schedule:
                 continue
             K0, D0, R0, K1, D1, R1 = self._gains[e.index]
             task = self.tasks[e.tasks[0]]
-            if t < e.at:
+            if t < self.start[self.events.index(e)]:
                 if e is self._first_set(e.tasks[0]):
                     task.K, task.D, task.reference = K0, D0, R0
                 continue

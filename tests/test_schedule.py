@@ -83,6 +83,10 @@ def test_presence_zero_equals_absent_and_projection_continuous_in_s():
      "already in the hierarchy"),
     (lambda s: s.__setitem__(0, {"at": 1.0, "over": 0.3, "swap": ["rotation", "rotaton"]}), "did you mean 'rotation'"),
     (lambda s: s.__setitem__(0, {"at": 1.0, "over": 0.3}), "exactly one of"),
+    (lambda s: s.append({"when": {"task": "rotaton", "z_below": 1.0}, "over": 0.1, "swap": ["rotation", "tcp"]}),
+     "did you mean 'rotation'"),
+    (lambda s: s.__setitem__(0, {"at": 1.0, "when": {"task": "tcp", "z_below": 1.0}, "over": 0.3,
+                                 "swap": ["rotation", "joints13"]}), "exactly one of `at`"),
 ])
 def test_schedule_validation(edit, expect):
     raw = yaml.safe_load((SCEN / "planar4_priority_swap.yaml").read_text())
@@ -125,3 +129,32 @@ def test_events_in_recording_and_metrics_json(tmp_path):
     assert [e["kind"] for e in events] == ["swap", "swap"] and events[0]["at"] == 1.0
     paths = {str(ch.entity_path) for ch in RrdReader(str(d / "recording.rrd")).stream().to_chunks()}
     assert "/continuous/events" in paths
+
+
+def test_triggered_event_fires_after_the_condition():
+    """`when:` starts an event at the first step after the condition held (causal), and a
+    later timed event waits for the triggered window to end."""
+    raw = yaml.safe_load((SCEN / "panda_table.yaml").read_text())
+    raw["sim"]["duration"] = 4.0
+    raw["tasks"].insert(2, {"name": "tilt", "kind": "cartesian_orientation", "frame": "tcp", "stiffness": 20,
+                            "damping": 1, "target": [3.14159, 0.2, 0.0]})
+    raw["schedule"] = [
+        {"when": {"task": "table_avoidance", "activation_above": 0.1}, "over": 0.4, "activate": "tilt"},
+        {"at": 0.5, "over": 0.3, "deactivate": "tilt"},  # waits for the first window to end
+    ]
+    sc = load_dict(raw, "trig.yaml", base=SCEN)
+    res = simulate(sc)
+    m = metrics.compute(res)
+    s = res.series
+    first = int(np.argmax(s.gate[:, 0] > 0.1))
+    assert first > 0
+    e0, e1 = m["events"]
+    assert e0["triggered"] and e0["at"] == pytest.approx(s.t[first + 1])
+    assert e1["at"] == pytest.approx(e0["at"] + 0.4)  # after the first window, not at 0.5 s
+    assert e0["torque_rate_violations"] == 0 and e1["torque_rate_violations"] == 0
+    # the tilt task is present only between the two events
+    k_mid = int(np.searchsorted(s.t, e0["at"] + 0.4 - 1e-9))
+    assert np.abs(s.tau_levels[k_mid, 2]).max() > 0 and np.abs(s.tau_levels[first, 2]).max() == 0
+    # a second run of the same scenario object starts from scratch
+    res2 = simulate(sc)
+    assert np.array_equal(res2.series.tau, s.tau)
