@@ -99,6 +99,8 @@ def _mark_events(ax, run: RunData) -> None:
     """Schedule events (dynamic hierarchies): their windows as hatched bands, labelled."""
     events = ((run.doc or {}).get("metrics") or {}).get("events") or []
     for e in events:
+        if e.get("at") is None:  # a triggered event that never happened
+            continue
         t0, t1 = float(e["at"]), float(e["at"]) + float(e.get("over") or 0.0)
         if t1 > t0 and run.method == "continuous":
             ax.axvspan(t0, t1, facecolor="none", edgecolor="tab:purple", hatch="//", lw=0, alpha=0.5)

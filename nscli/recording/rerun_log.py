@@ -210,7 +210,7 @@ class _Writer:
             self.level_scalar("distance", d, run.levels[i])
         if run.saturated is not None:
             self.scalars(f"/{m}/tau/saturated", np.asarray(run.saturated, dtype=float), ["clipped at effort limit"])
-        events = ((run.doc or {}).get("metrics") or {}).get("events") or []
+        events = [e for e in ((run.doc or {}).get("metrics") or {}).get("events") or [] if e.get("at") is not None]
         if events:  # schedule events on the time axis: 1 inside an event's window
             win = np.zeros((len(run.t), len(events)))
             for k, e in enumerate(events):
