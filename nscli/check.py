@@ -159,6 +159,7 @@ DIRECTIONS: dict[str, Tolerance] = {
     # per schedule event, events[<k>].<metric> (torque_jump_max, torque_rate_violations, kind: as above)
     "index": EXACT,
     "tasks": EXACT,
+    "triggered": EXACT,
     "at": _tol("either", PHYSICS_REL, 1e-9),  # [s]
     "over": _tol("either", PHYSICS_REL, 1e-9),  # [s]
     "priority_leak_max_during": _tol("lower", PHYSICS_REL, 1e-10),
