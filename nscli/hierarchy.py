@@ -78,7 +78,7 @@ def _pinv_t_times(J: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 class Hierarchy:
-    """A prioritized stack of tasks (one task per level) under a projector method."""
+    """A prioritized stack of tasks under a projector method (`levels`: tasks with equal numbers share a level)."""
 
     def __init__(self, tasks: list[Task], projector: Projector, dynamic: bool = True,
                  levels: list[int] | None = None) -> None:

@@ -34,6 +34,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .activation import shape_value
 
 KINDS = ("activate", "deactivate", "swap", "move", "set")
@@ -151,7 +153,7 @@ class Schedule:
     # --- event variable -----------------------------------------------------------------
     def progress(self, e: Event, t: float) -> tuple[float, float]:
         """(s, ds/dt) of event e at time t."""
-        at = self.start[self.events.index(e)]
+        at = self.start[e.index]  # events are kept in declared order: position == index
         if not self.continuous or e.over <= 0.0:
             return (1.0, 0.0) if t >= at else (0.0, 0.0)
         u = (t - at) / e.over
@@ -256,7 +258,7 @@ class Schedule:
                 continue
             K0, D0, R0, K1, D1, R1 = self._gains[e.index]
             task = self.tasks[e.tasks[0]]
-            if t < self.start[self.events.index(e)]:
+            if t < self.start[e.index]:
                 if e is self._first_set(e.tasks[0]):
                     task.K, task.D, task.reference = K0, D0, R0
                 continue

@@ -33,17 +33,6 @@ def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def point_jacobian(state: State, joint: int, p: np.ndarray) -> np.ndarray:
-    """3 x n Jacobian of a world point p rigidly attached to ``joint``."""
-    J = pin.getJointJacobian(state.model, state.data, joint, pin.LOCAL_WORLD_ALIGNED)
-    o = state.data.oMi[joint].translation
-    return J[:3] - _skew(p - o) @ J[3:]
-
-
 def body_pose(state: State, b: Body) -> tuple[np.ndarray, np.ndarray]:
     M = state.data.oMi[b.joint]
     R = M.rotation
