@@ -38,6 +38,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import kernels
+from .kernels import hierarchy as compiled_hierarchy
 from .projectors.base import Projector
 from .state import State
 from .tasks.base import Task, TaskEval
@@ -88,6 +90,12 @@ class Hierarchy:
         self.r = len(tasks)
         #: level of each task (non-decreasing); tasks with equal numbers share a level
         self.levels = list(range(1, self.r + 1)) if levels is None else list(levels)
+        #: compute() runs the compiled kernel (:mod:`nscli.kernels.hierarchy`) unless NSCLI_KERNELS=numpy
+        self.compiled = kernels.compiled()
+        code, prm = projector.kernel_rule()
+        self._rule = (code, np.array(prm + (0.0,) * (3 - len(prm)), dtype=float))
+        self._fixed = (np.arange(self.r), np.ones(self.r), np.array(self.levels))
+        self._offsets: dict[tuple[int, ...], np.ndarray] = {}
 
     def evaluate(self, state: State) -> list[TaskEval]:
         return [t.evaluate(state) for t in self.tasks]
@@ -137,8 +145,46 @@ class Hierarchy:
             if np.any(c):
                 B = B - ((B @ V) * c) @ V.T
 
-    def compute(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None = None) -> LevelsOut:
-        """Torques and diagnostics per *task* (a task standing twice in the stack sums)."""
+    def compute(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None = None,
+                out: LevelsOut | None = None) -> LevelsOut:
+        """Torques and diagnostics per *task* (a task standing twice in the stack sums).
+
+        ``out``: arrays to write the result into (e.g. rows of a run's time series); the
+        compiled kernel writes in place, the reference copies.
+        """
+        if self.compiled:
+            return self._compute_compiled(state, evals, stack, out)
+        res = self.compute_reference(state, evals, stack)
+        if out is None:
+            return res
+        for dst, src in zip(out, res):
+            dst[...] = src
+        return out
+
+    def _compute_compiled(self, state: State, evals: list[TaskEval], stack, out: LevelsOut | None) -> LevelsOut:
+        r, n = self.r, state.n
+        dims = tuple(ev.J.shape[0] for ev in evals)
+        off = self._offsets.get(dims)
+        if off is None:
+            off = self._offsets[dims] = np.concatenate(([0], np.cumsum(dims))).astype(np.int64)
+        J = np.concatenate([ev.J for ev in evals])
+        F = np.concatenate([ev.F for ev in evals])
+        proj = self.projector
+        gates = np.array([proj.gate(t, ev) for t, ev in zip(self.tasks, evals)])
+        if stack is None:
+            st = self._fixed
+        else:
+            st = (np.array([i for i, _ in stack], dtype=np.int64), np.array([p for _, p in stack], dtype=float),
+                  np.arange(len(stack)))
+        if out is None:
+            out = LevelsOut(np.empty((r, n)), np.empty((r, n)), np.empty(r), np.empty(r), np.empty(r), np.empty(r))
+        compiled_hierarchy.levels(J, off, F, gates, st[0], st[1], st[2], state.L, state.Linv, self.dynamic,
+                                  self._rule[0], self._rule[1], *out)
+        return out
+
+    def compute_reference(self, state: State, evals: list[TaskEval],
+                          stack: list[tuple[int, float]] | None = None) -> LevelsOut:
+        """The numpy definition of :meth:`compute` (NSCLI_KERNELS=numpy)."""
         r, n = self.r, state.n
         L, _ = self._metric(state)
         given = stack

@@ -15,13 +15,15 @@ the run; what was recorded up to then is kept.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import compensation
-from .hierarchy import Hierarchy
+from . import compensation, kernels
+from .hierarchy import Hierarchy, LevelsOut
+from .kernels import step as step_kernels
 from .plant import Plant
 from .scenario import Scenario
 from .state import State
@@ -145,6 +147,9 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     if ctl.energies:  # M and the regular levels' Jacobians per step, for the 2013 level energies
         energies = (np.zeros((N, n, n)), [np.zeros((N, sc.tasks[i].dim, n)) for i in regular])
     perf = time.perf_counter_ns
+    check, saturate, finite = ((_diverged_compiled, step_kernels.saturate, step_kernels.all_finite)
+                               if kernels.compiled() else (_diverged, _saturate, _all_finite))
+    applied = np.zeros(n)
     wall0 = time.perf_counter()
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
         k = 0
@@ -158,7 +163,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 progress(k, N)
             c0 = perf()
             q, v = plant.read()
-            reason = _diverged(q, v, vmax)
+            reason = check(q, v, vmax)
             if reason:
                 result.diverged, result.diverged_at, result.diverged_reason = True, t, reason
                 break
@@ -181,7 +186,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 else:
                     evals.append(task.evaluate(state))
             c2 = perf()
-            out = ctl.hierarchy.compute(state, evals, stack)
+            out = ctl.hierarchy.compute(state, evals, stack, LevelsOut(
+                ser.tau_levels[k], ser.tau_raw[k], ser.gate[k], ser.act_min[k], ser.leak_acc[k], ser.leak_force[k]))
             tau = out.tau.sum(axis=0)
             if gcomp:
                 tau = tau + state.g
@@ -197,26 +203,22 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 ser.tau_mu[k] = tmu
             c4 = perf()
             ser.step_ns[k] = c4 - t0  # controller compute
-            if not np.all(np.isfinite(tau)):
+            if not finite(tau):
                 result.diverged, result.diverged_at, result.diverged_reason = True, t, "non-finite commanded torque"
                 break
             ser.t[k] = t
             ser.q[k] = q
             ser.v[k] = v
             ser.tau[k] = tau
-            ser.tau_levels[k] = out.tau
             if stack:
                 ser.top[k] = stack[0][0]
-            ser.tau_raw[k] = out.tau_raw
             ser.gravity[k] = state.g
-            ser.gate[k] = out.gate
-            ser.act_min[k] = out.act_min
-            ser.leak_acc[k] = out.leak_acc
-            ser.leak_force[k] = out.leak_force
+            err_k, pot_k, z_k = ser.error[k], ser.potential[k], ser.z[k]
             for i, ev in enumerate(evals):
-                ser.error[k, i] = float(np.sqrt(ev.error @ ev.error))
-                ser.potential[k, i] = ev.potential
-                ser.z[k, i] = ev.z
+                e = ev.error
+                err_k[i] = math.sqrt(e.dot(e))
+                pot_k[i] = ev.potential
+                z_k[i] = ev.z
                 if ev.points is not None:
                     ser.points[k, i] = ev.points
                     ser.distance[k, i] = ev.distance
@@ -226,8 +228,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                     energies[1][j][k] = evals[i].J
             c5 = perf()
             if effort is not None:
-                applied = np.clip(tau, -effort, effort)
-                ser.saturated[k] = bool(np.any(applied != tau))
+                ser.saturated[k] = saturate(tau, effort, applied)
                 plant.step(applied)
             else:
                 plant.step(tau)
@@ -244,6 +245,23 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     if k < N:
         result.series = ser.truncate(k)
     return result
+
+
+def _all_finite(x: np.ndarray) -> bool:
+    return bool(np.all(np.isfinite(x)))
+
+
+def _saturate(tau: np.ndarray, effort: np.ndarray, out: np.ndarray) -> bool:
+    """out = tau clipped at the effort limits; True if any was clipped (reference of kernels.step.saturate)."""
+    out[:] = np.clip(tau, -effort, effort)
+    return bool(np.any(out != tau))
+
+
+def _diverged_compiled(q: np.ndarray, v: np.ndarray, vmax: float) -> str | None:
+    code, fastest = step_kernels.check_state(q, v, vmax)
+    if code == 0:
+        return None
+    return _diverged(q, v, vmax)  # the message
 
 
 def _diverged(q: np.ndarray, v: np.ndarray, vmax: float) -> str | None:

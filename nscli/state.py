@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
+from .kernels.step import cholesky_inverse
 from .robot import RobotModel
 
 LWA = pin.LOCAL_WORLD_ALIGNED
@@ -48,6 +50,7 @@ class State:
         self.v = np.zeros(self.n)
         self._jac: dict[int, np.ndarray] = {}
         self._full_M: bool | None = None
+        self._compiled = kernels.compiled()
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, kinematics_only: bool = False) -> None:
         """Recompute everything at (t, q, v); ``kinematics_only``: Jacobians and M only."""
@@ -65,8 +68,13 @@ class State:
         if kinematics_only:
             return
         self.g = pin.computeGeneralizedGravity(m, d, q).copy()
-        self.L = np.linalg.cholesky(self.M)
-        self.Linv = np.linalg.inv(self.L)
+        if self._compiled:
+            self.L, self.Linv, ok = cholesky_inverse(self.M)
+            if not ok:
+                raise np.linalg.LinAlgError("the inertia matrix is not positive definite")
+        else:
+            self.L = np.linalg.cholesky(self.M)
+            self.Linv = np.linalg.inv(self.L)
         if self.need_coriolis:
             self.C = pin.computeCoriolisMatrix(m, d, q, v).copy()
 

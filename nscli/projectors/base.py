@@ -37,6 +37,10 @@ class Projector(ABC):
     def direction_activation(self, sigma: np.ndarray) -> np.ndarray:
         """a_k for singular values ``sigma`` (>= 0) of a restricted Jacobian."""
 
+    @abstractmethod
+    def kernel_rule(self) -> tuple[int, tuple[float, ...]]:
+        """(code, parameters) of this rule for the compiled hierarchy (:mod:`nscli.kernels.hierarchy`)."""
+
 
 def binary_gate(task: Task, ev: TaskEval) -> float:
     """1 once a constraint's potential is active (z past ``start``), else 0."""

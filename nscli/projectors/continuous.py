@@ -31,3 +31,7 @@ class Continuous(Projector):
         act = self.sigma_activation
         s = np.clip((sigma - act.start) / act.width, 0.0, 1.0)
         return s if act.shape == "linear" else s * s * (3.0 - 2.0 * s)  # = Activation.value, vectorized
+
+    def kernel_rule(self) -> tuple[int, tuple[float, ...]]:
+        act = self.sigma_activation
+        return 0, (act.start, act.width, 1.0 if act.shape == "linear" else 0.0)

@@ -17,3 +17,6 @@ class Discontinuous(Projector):
 
     def direction_activation(self, sigma: np.ndarray) -> np.ndarray:
         return (sigma >= self.epsilon).astype(float)
+
+    def kernel_rule(self) -> tuple[int, tuple[float, ...]]:
+        return 1, (self.epsilon,)

@@ -23,3 +23,6 @@ class DampedLeastSquares(Projector):
     def direction_activation(self, sigma: np.ndarray) -> np.ndarray:
         s2 = sigma * sigma
         return s2 / (s2 + self.damping)
+
+    def kernel_rule(self) -> tuple[int, tuple[float, ...]]:
+        return 2, (self.damping,)

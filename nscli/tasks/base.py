@@ -19,7 +19,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .. import kernels
 from ..activation import Activation
+from ..kernels.step import compliance_force
 from ..state import State
 
 
@@ -71,8 +73,11 @@ class Compliance(Task):
         self.K = np.asarray(K, dtype=float)  # (m,) diagonal stiffness
         self.D = np.asarray(D, dtype=float)  # (m,) diagonal damping
         self.reference = reference
+        self._compiled = kernels.compiled()
 
     def force(self, err: np.ndarray, xdot_err: np.ndarray) -> tuple[np.ndarray, float]:
+        if self._compiled:
+            return compliance_force(self.K, self.D, err, xdot_err)
         F = -self.K * err - self.D * xdot_err
         return F, 0.5 * float(err @ (self.K * err))
 

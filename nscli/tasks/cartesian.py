@@ -44,6 +44,7 @@ class CartesianTask(Compliance):
         self.lin = self.rows[self.rows < 3]
         self.ang = self.rows[self.rows >= 3] - 3
         self.has_rot = len(self.ang) > 0
+        self._full = bool(np.array_equal(self.rows, np.arange(6)))  # pose: no row selection needed
 
     def geometric_jacobian(self, state: State) -> np.ndarray:
         """Rows of the LOCAL_WORLD_ALIGNED frame Jacobian [v; omega] for ``axes``."""
@@ -59,6 +60,11 @@ class CartesianTask(Compliance):
         J6 = state.frame_jacobian(self.frame_id)
         if Ainv is None:
             return J6[self.rows]
+        if self._full:
+            J = np.empty(J6.shape)
+            J[:3] = J6[:3]
+            np.matmul(Ainv, J6[3:], out=J[3:])
+            return J
         return np.vstack([J6[self.lin], (Ainv @ J6[3:])[self.ang]])
 
     def jacobian(self, state: State) -> np.ndarray:
@@ -78,7 +84,7 @@ class CartesianTask(Compliance):
         J = self._jacobian(state, Ainv)
         xdot_err = J @ state.v
         xdot_err[:nl] -= ref_v[:nl]
-        if self.has_rot and np.any(ref_v[nl:]):  # omega_d of the rpy reference, world frame
+        if self.has_rot and ref_v[nl:].any():  # omega_d of the rpy reference, world frame
             full = self.reference_rpy(ref_x)
             h = 1e-6
             w_d = pin.log3(rpy_matrix(full + h * self.reference_rpy(ref_v)) @ rpy_matrix(full).T) / h
