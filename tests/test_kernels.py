@@ -216,3 +216,28 @@ def test_whole_runs_compiled_equal_reference(monkeypatch, name, method, duration
         assert abs(x - y) <= 1e-8 * abs(y) + floor, (key, x, y)
         compared += 1
     assert compared > 10
+
+
+@pytest.mark.parametrize("robot,frame,rows", [("planar3", "tcp", [0, 2]), ("panda", "panda_hand_tcp", [0, 1, 2, 3, 4, 5]),
+                                              ("panda", "panda_link5", [0, 1, 2])])
+def test_manipulability_kernel_equals_reference(robot, frame, rows):
+    from nscli.kernels.kinematics import manipulability
+    from nscli.robot import RobotModel, load_robot_spec
+
+    rm = RobotModel(load_robot_spec(ROOT / "robots" / f"{robot}.yaml"))
+    st = State(rm, np.array([0.0, 0.0, -9.81]))
+    fid = rm.model.getFrameId(frame)
+    rows = np.array(rows)
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        st.update(0.0, rng.uniform(-2, 2, rm.nv), np.zeros(rm.nv))
+        J6 = st.frame_jacobian(fid)
+        w, grad = manipulability(J6, rows)
+        Jt = J6[rows]
+        H = st.frame_jacobian_derivative(fid)[rows]
+        w_ref = math.sqrt(max(float(np.linalg.det(Jt @ Jt.T)), 0.0))
+        g_ref = w_ref * np.einsum("ij,ijk->k", np.linalg.solve(Jt @ Jt.T, Jt), H)
+        # det(J J^T) rounds relative to the product of the row norms, not to w itself
+        scale = float(np.prod(np.linalg.norm(Jt, axis=1)))
+        assert abs(w - w_ref) <= 1e-12 * scale
+        assert np.allclose(grad, g_ref, rtol=1e-8, atol=1e-11 * max(scale, np.abs(g_ref).max()))

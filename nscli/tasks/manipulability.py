@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import kernels
+from ..kernels.kinematics import manipulability
 from ..state import State
 from .base import TaskEval, UnilateralConstraint
 from .cartesian import CartesianTask
@@ -27,9 +29,16 @@ class Manipulability(UnilateralConstraint):
     def __init__(self, name, of: CartesianTask, activation, K, D) -> None:
         super().__init__(name, activation, K, D)
         self.of = of
+        self._compiled = kernels.compiled()
 
     def measure(self, state: State) -> tuple[float, np.ndarray]:
-        """(w, dw/dq) at ``state``."""
+        """(w, dw/dq) at ``state`` (compiled: :func:`nscli.kernels.kinematics.manipulability`)."""
+        if self._compiled:
+            return manipulability(state.frame_jacobian(self.of.frame_id), self.of.rows)
+        return self.measure_reference(state)
+
+    def measure_reference(self, state: State) -> tuple[float, np.ndarray]:
+        """The numpy definition of :meth:`measure`."""
         Jt = self.of.geometric_jacobian(state)  # (m, n), the rows its Hessian below differentiates
         A = Jt @ Jt.T
         det = float(np.linalg.det(A))
