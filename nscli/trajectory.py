@@ -7,6 +7,7 @@ Before the first waypoint the reference holds the first value, after the last th
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,7 @@ class Reference:
             return vals[0], np.zeros(self.dim)
         if t >= self.times[-1]:
             return vals[-1], np.zeros(self.dim)
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        k = bisect.bisect_right(self.times, t) - 1
         t0, t1 = self.times[k], self.times[k + 1]
         T = t1 - t0
         u = (t - t0) / T

@@ -16,10 +16,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..kernels.kinematics import task_rows
 from ..state import State
 from .base import Compliance, TaskEval
 
 AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
+_EYE3 = np.eye(3)
 POSITION_AXES = ("x", "y", "z")
 ORIENTATION_AXES = ("rx", "ry", "rz")
 
@@ -45,6 +47,8 @@ class CartesianTask(Compliance):
         self.ang = self.rows[self.rows >= 3] - 3
         self.has_rot = len(self.ang) > 0
         self._full = bool(np.array_equal(self.rows, np.arange(6)))  # pose: no row selection needed
+        self._rd_key: tuple | None = None
+        self._rd = np.eye(3)
 
     def geometric_jacobian(self, state: State) -> np.ndarray:
         """Rows of the LOCAL_WORLD_ALIGNED frame Jacobian [v; omega] for ``axes``."""
@@ -52,11 +56,17 @@ class CartesianTask(Compliance):
 
     def _orientation(self, state: State, ref_x: np.ndarray):
         """(E = R R_d^T, e = log3(E), J_l^{-1}(e)) at the reference ref_x."""
-        Rd = rpy_matrix(self.reference_rpy(ref_x))
+        rpy = self.reference_rpy(ref_x)
+        key = (rpy[0], rpy[1], rpy[2])
+        if key != self._rd_key:  # references hold still most of the time: convert once
+            self._rd_key, self._rd = key, rpy_matrix(rpy)
+        Rd = self._rd
         E = state.frame_rotation(self.frame_id) @ Rd.T
         return E, pin.log3(E), pin.Jlog3(E.T)
 
     def _jacobian(self, state: State, Ainv: np.ndarray | None) -> np.ndarray:
+        if self._compiled:
+            return self._rows(state, Ainv)[0]
         J6 = state.frame_jacobian(self.frame_id)
         if Ainv is None:
             return J6[self.rows]
@@ -66,6 +76,11 @@ class CartesianTask(Compliance):
             np.matmul(Ainv, J6[3:], out=J[3:])
             return J
         return np.vstack([J6[self.lin], (Ainv @ J6[3:])[self.ang]])
+
+    def _rows(self, state: State, Ainv: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(J, J q') by the compiled kernel."""
+        return task_rows(state.frame_jacobian(self.frame_id), _EYE3 if Ainv is None else Ainv, self.lin, self.ang,
+                         state.v)
 
     def jacobian(self, state: State) -> np.ndarray:
         """The task Jacobian: d x / d q of the task coordinates (orientation rows J_e)."""
@@ -81,8 +96,11 @@ class CartesianTask(Compliance):
         if self.has_rot:
             E, e, Ainv = self._orientation(state, ref_x)
             err[nl:] = e[self.ang]
-        J = self._jacobian(state, Ainv)
-        xdot_err = J @ state.v
+        if self._compiled:
+            J, xdot_err = self._rows(state, Ainv)
+        else:
+            J = self._jacobian(state, Ainv)
+            xdot_err = J @ state.v
         xdot_err[:nl] -= ref_v[:nl]
         if self.has_rot and ref_v[nl:].any():  # omega_d of the rpy reference, world frame
             full = self.reference_rpy(ref_x)
