@@ -23,6 +23,7 @@ import numpy as np
 
 from . import compensation, kernels
 from .hierarchy import Hierarchy, LevelsOut
+from .kernels import compensation as compiled_compensation
 from .kernels import step as step_kernels
 from .plant import Plant
 from .scenario import Scenario
@@ -99,15 +100,19 @@ class Controller:
         self.regular = [i for i, t in enumerate(sc.tasks) if not t.is_constraint]
         self.energies = len(self.regular) >= 1 and sc.schedule is None  # 2013 energies need a fixed stack
         self.comp = sc.controller.coriolis_compensation
+        self.compiled = kernels.compiled()
         if self.comp:
             g = sc.sim.gravity
             self.state_p = State(sc.robot, g)
             self.state_m = State(sc.robot, g)
 
-    def tau_mu(self, state: State) -> np.ndarray:
+    def tau_mu(self, state: State, evals: list | None = None) -> np.ndarray:
         """tau_mu of 2013 eq. (22); the decompositions at q and q +- h q'/|q'| in one stacked call.
 
-        Raises LinAlgError where a level is singular (2013 assumes full-rank levels).
+        ``evals`` (this step's task evaluations) saves recomputing the Jacobians at q.
+        Raises LinAlgError where a level is singular (2013 assumes full-rank levels; the
+        compiled kernel also where a level is within ~1e-6 rad of singular, see
+        :mod:`nscli.kernels.compensation`).
         """
         speed = float(np.linalg.norm(state.v))
         if speed == 0.0:
@@ -116,9 +121,12 @@ class Controller:
         sp, sm = self.state_p, self.state_m
         sp.update(state.t, state.q + FD_STEP * u, state.v, kinematics_only=True)
         sm.update(state.t, state.q - FD_STEP * u, state.v, kinematics_only=True)
-        tasks = [self.sc.tasks[i] for i in self.regular]
+        tasks = self.sc.tasks
         Ms = np.stack([state.M, sp.M, sm.M])
-        Js = [np.stack([t.jacobian(state), t.jacobian(sp), t.jacobian(sm)]) for t in tasks]  # type: ignore[attr-defined]
+        Js = [np.stack([tasks[i].jacobian(state) if evals is None else evals[i].J,  # type: ignore[attr-defined]
+                        tasks[i].jacobian(sp), tasks[i].jacobian(sm)]) for i in self.regular]  # type: ignore[attr-defined]
+        if self.compiled:
+            return compiled_compensation.tau_mu(Ms, Js, state.C, state.v, FD_STEP)
         dec = compensation.decompose(Ms, Js)
         return compensation.tau_mu(compensation.split(dec, 0), compensation.split(dec, 1), compensation.split(dec, 2),
                                    FD_STEP, state.M, state.C, state.v)
@@ -194,7 +202,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
             c3 = perf()
             if ctl.comp:
                 try:
-                    tmu = ctl.tau_mu(state)
+                    tmu = ctl.tau_mu(state, evals)
                 except np.linalg.LinAlgError:
                     result.diverged, result.diverged_at = True, t
                     result.diverged_reason = "tau_mu needs full-rank levels (2013, Sec. V); a level Jacobian is singular"
