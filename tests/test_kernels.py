@@ -241,3 +241,14 @@ def test_manipulability_kernel_equals_reference(robot, frame, rows):
         scale = float(np.prod(np.linalg.norm(Jt, axis=1)))
         assert abs(w - w_ref) <= 1e-12 * scale
         assert np.allclose(grad, g_ref, rtol=1e-8, atol=1e-11 * max(scale, np.abs(g_ref).max()))
+
+
+def test_joint_compliance_kernel():
+    rng = np.random.default_rng(9)
+    q, v = rng.normal(size=7), rng.normal(size=7)
+    idx = np.array([1, 4, 6])
+    rx, rv, K, D = rng.normal(size=3), rng.normal(size=3), rng.uniform(1, 9, 3), rng.uniform(0, 2, 3)
+    err, F, V = sk.joint_compliance(q, v, idx, rx, rv, K, D)
+    assert np.array_equal(err, q[idx] - rx)
+    assert np.array_equal(F, -K * err - D * (v[idx] - rv))
+    assert math.isclose(V, 0.5 * float(err @ (K * err)), rel_tol=1e-15)

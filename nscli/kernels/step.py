@@ -89,3 +89,20 @@ def all_finite(x):
         if not np.isfinite(x[i]):
             return False
     return True
+
+
+@njit
+def joint_compliance(q, v, idx, ref_x, ref_v, K, D):
+    """(err, F, V) of a joint compliance on joints ``idx``: err = q[idx] - x_d, F = -K err - D (q'[idx] - x'_d)."""
+    m = idx.shape[0]
+    err = np.empty(m)
+    F = np.empty(m)
+    V = 0.0
+    for i in range(m):
+        j = idx[i]
+        e = q[j] - ref_x[i]
+        ke = K[i] * e
+        err[i] = e
+        F[i] = -ke - D[i] * (v[j] - ref_v[i])
+        V += e * ke
+    return err, F, 0.5 * V

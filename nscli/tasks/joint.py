@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels.step import joint_compliance
 from ..state import State
 from .base import Compliance, TaskEval
 
@@ -24,6 +25,9 @@ class JointTask(Compliance):
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
+        if self._compiled:
+            err, F, V = joint_compliance(state.q, state.v, self.idx, ref_x, ref_v, self.K, self.D)
+            return TaskEval(self.J, F, err, V)
         err = state.q[self.idx] - ref_x
         F, V = self.force(err, state.v[self.idx] - ref_v)
         return TaskEval(self.J, F, err, V)
