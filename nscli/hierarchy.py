@@ -95,7 +95,10 @@ class Hierarchy:
         code, prm = projector.kernel_rule()
         self._rule = (code, np.array(prm + (0.0,) * (3 - len(prm)), dtype=float))
         self._fixed = (np.arange(self.r), np.ones(self.r), np.array(self.levels))
-        self._offsets: dict[tuple[int, ...], np.ndarray] = {}
+        self._dims = [t.dim for t in tasks]
+        self._off = np.concatenate(([0], np.cumsum(self._dims))).astype(np.int64)
+        self._ones = np.ones(self.r)
+        self._constraints = [i for i, t in enumerate(tasks) if t.activation is not None]
 
     def evaluate(self, state: State) -> list[TaskEval]:
         return [t.evaluate(state) for t in self.tasks]
@@ -163,14 +166,15 @@ class Hierarchy:
 
     def _compute_compiled(self, state: State, evals: list[TaskEval], stack, out: LevelsOut | None) -> LevelsOut:
         r, n = self.r, state.n
-        dims = tuple(ev.J.shape[0] for ev in evals)
-        off = self._offsets.get(dims)
-        if off is None:
-            off = self._offsets[dims] = np.concatenate(([0], np.cumsum(dims))).astype(np.int64)
         J = np.concatenate([ev.J for ev in evals])
         F = np.concatenate([ev.F for ev in evals])
+        off = self._off
+        if J.shape[0] != off[-1]:  # a task's J is (dim, n) by contract; recover if one is not
+            off = np.concatenate(([0], np.cumsum([ev.J.shape[0] for ev in evals]))).astype(np.int64)
+        gates = self._ones.copy()  # regular tasks: 1 under every projector
         proj = self.projector
-        gates = np.array([proj.gate(t, ev) for t, ev in zip(self.tasks, evals)])
+        for i in self._constraints:
+            gates[i] = proj.gate(self.tasks[i], evals[i])
         if stack is None:
             st = self._fixed
         else:

@@ -105,6 +105,11 @@ class Controller:
             g = sc.sim.gravity
             self.state_p = State(sc.robot, g)
             self.state_m = State(sc.robot, g)
+            n = sc.robot.nv
+            dims = [sc.tasks[i].dim for i in self.regular]
+            self._off = compiled_compensation.offsets(dims)
+            self._M3 = np.zeros((3, n, n))
+            self._J3 = np.zeros((3, sum(dims), n))
 
     def tau_mu(self, state: State, evals: list | None = None) -> np.ndarray:
         """tau_mu of 2013 eq. (22); the decompositions at q and q +- h q'/|q'| in one stacked call.
@@ -114,19 +119,27 @@ class Controller:
         compiled kernel also where a level is within ~1e-6 rad of singular, see
         :mod:`nscli.kernels.compensation`).
         """
-        speed = float(np.linalg.norm(state.v))
+        v = state.v
+        speed = math.sqrt(v.dot(v))
         if speed == 0.0:
             return np.zeros(state.n)
-        u = state.v / speed
+        u = v / speed
         sp, sm = self.state_p, self.state_m
-        sp.update(state.t, state.q + FD_STEP * u, state.v, kinematics_only=True)
-        sm.update(state.t, state.q - FD_STEP * u, state.v, kinematics_only=True)
+        sp.update(state.t, state.q + FD_STEP * u, v, kinematics_only=True)
+        sm.update(state.t, state.q - FD_STEP * u, v, kinematics_only=True)
         tasks = self.sc.tasks
+        if self.compiled:  # fill the kernel's stacked buffers: M and the level Jacobians at q, q+, q-
+            M3, J3, off = self._M3, self._J3, self._off
+            M3[0], M3[1], M3[2] = state.M, sp.M, sm.M
+            for j, i in enumerate(self.regular):
+                a, b = off[j], off[j + 1]
+                J3[0, a:b] = tasks[i].jacobian(state) if evals is None else evals[i].J  # type: ignore[attr-defined]
+                J3[1, a:b] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
+                J3[2, a:b] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
+            return compiled_compensation.tau_mu_stacked(M3, J3, off, state.C, v, FD_STEP)
         Ms = np.stack([state.M, sp.M, sm.M])
         Js = [np.stack([tasks[i].jacobian(state) if evals is None else evals[i].J,  # type: ignore[attr-defined]
                         tasks[i].jacobian(sp), tasks[i].jacobian(sm)]) for i in self.regular]  # type: ignore[attr-defined]
-        if self.compiled:
-            return compiled_compensation.tau_mu(Ms, Js, state.C, state.v, FD_STEP)
         dec = compensation.decompose(Ms, Js)
         return compensation.tau_mu(compensation.split(dec, 0), compensation.split(dec, 1), compensation.split(dec, 2),
                                    FD_STEP, state.M, state.C, state.v)
@@ -155,8 +168,9 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     if ctl.energies:  # M and the regular levels' Jacobians per step, for the 2013 level energies
         energies = (np.zeros((N, n, n)), [np.zeros((N, sc.tasks[i].dim, n)) for i in regular])
     perf = time.perf_counter_ns
-    check, saturate, finite = ((_diverged_compiled, step_kernels.saturate, step_kernels.all_finite)
-                               if kernels.compiled() else (_diverged, _saturate, _all_finite))
+    check, saturate, finite, sum_levels = (
+        (_diverged_compiled, step_kernels.saturate, step_kernels.all_finite, step_kernels.sum_levels)
+        if kernels.compiled() else (_diverged, _saturate, _all_finite, _sum_levels))
     applied = np.zeros(n)
     wall0 = time.perf_counter()
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
@@ -196,9 +210,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
             c2 = perf()
             out = ctl.hierarchy.compute(state, evals, stack, LevelsOut(
                 ser.tau_levels[k], ser.tau_raw[k], ser.gate[k], ser.act_min[k], ser.leak_acc[k], ser.leak_force[k]))
-            tau = out.tau.sum(axis=0)
-            if gcomp:
-                tau = tau + state.g
+            tau = sum_levels(out.tau, state.g, gcomp)
             c3 = perf()
             if ctl.comp:
                 try:
@@ -253,6 +265,11 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     if k < N:
         result.series = ser.truncate(k)
     return result
+
+
+def _sum_levels(tau_levels: np.ndarray, g: np.ndarray, with_g: bool) -> np.ndarray:
+    tau = tau_levels.sum(axis=0)
+    return tau + g if with_g else tau
 
 
 def _all_finite(x: np.ndarray) -> bool:

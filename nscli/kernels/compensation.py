@@ -382,7 +382,12 @@ def tau_mu(M3: np.ndarray, Js: list[np.ndarray], C: np.ndarray, v: np.ndarray, h
     ``np.linalg.LinAlgError`` when M or a level is singular (module docstring).
     """
     J3 = np.concatenate(Js, axis=1) if len(Js) > 1 else np.ascontiguousarray(Js[0], dtype=np.float64)
-    off = offsets([J.shape[1] for J in Js])
+    return tau_mu_stacked(M3, J3, offsets([J.shape[1] for J in Js]), C, v, h)
+
+
+def tau_mu_stacked(M3: np.ndarray, J3: np.ndarray, off: np.ndarray, C: np.ndarray, v: np.ndarray,
+                   h: float) -> np.ndarray:
+    """:func:`tau_mu` with the levels already stacked row-wise, J3 (3, sum m_i, n), rows off[i]:off[i+1]."""
     tau, status, cfg = tau_mu_kernel(M3, J3, off, C, v, float(h))
     if status != OK:
         what = "M is not positive definite" if status == M_SINGULAR else f"level {status + 1} is singular"
@@ -390,4 +395,4 @@ def tau_mu(M3: np.ndarray, Js: list[np.ndarray], C: np.ndarray, v: np.ndarray, h
     return tau
 
 
-__all__ = ["M_SINGULAR", "OK", "SINGULAR_TOL", "offsets", "tau_mu", "tau_mu_kernel"]
+__all__ = ["M_SINGULAR", "OK", "SINGULAR_TOL", "offsets", "tau_mu", "tau_mu_kernel", "tau_mu_stacked"]

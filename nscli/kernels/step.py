@@ -106,3 +106,17 @@ def joint_compliance(q, v, idx, ref_x, ref_v, K, D):
         F[i] = -ke - D[i] * (v[j] - ref_v[i])
         V += e * ke
     return err, F, 0.5 * V
+
+
+@njit
+def sum_levels(tau_levels, g, with_g):
+    """sum_i tau_i (+ g): the commanded torque of 2013 eq. (19) before tau_mu (rows summed in order)."""
+    r, n = tau_levels.shape
+    out = np.zeros(n)
+    for i in range(r):
+        for c in range(n):
+            out[c] += tau_levels[i, c]
+    if with_g:
+        for c in range(n):
+            out[c] = out[c] + g[c]
+    return out
