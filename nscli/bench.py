@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .plant import Plant
 from .runner import PHASES, simulate
 from .scenario import Scenario
@@ -33,6 +34,7 @@ class BenchResult(NamedTuple):
     full_us: float
     full_p90_us: float
     phases_us: dict[str, float]  # median per phase [us]
+    reference_us: float = float("nan")  # median of the same step with NSCLI_KERNELS=numpy (--reference)
 
     @property
     def ratio(self) -> float:
@@ -49,6 +51,8 @@ class BenchResult(NamedTuple):
             "full_us": self.full_us, "full_p90_us": self.full_p90_us, "ratio": self.ratio,
             "realtime_factor": (dt * 1e6) / self.full_us, "floor_realtime_factor": (dt * 1e6) / self.floor_us,
             "phases_us": self.phases_us,
+            **({} if np.isnan(self.reference_us) else
+               {"reference_us": self.reference_us, "speedup": self.reference_us / self.full_us}),
         }
 
 
@@ -72,12 +76,21 @@ def floor_loop(sc: Scenario, steps: int) -> np.ndarray:
     return out
 
 
-def bench(sc: Scenario, rounds: int = 3) -> BenchResult:
-    """Interleave ``rounds`` floor and full runs of ``sc``; medians over all their steps."""
-    floor, full, phases = [], [], []
+def bench(sc: Scenario, rounds: int = 3, reference: Scenario | None = None) -> BenchResult:
+    """Interleave ``rounds`` floor and full runs of ``sc``; medians over all their steps.
+
+    ``reference``: the same scenario loaded under ``kernels.using("numpy")``; each round
+    then also runs it (the numpy reference step), for the speed-up measured side by side.
+    """
+    floor, full, phases, ref = [], [], [], []
     steps = sc.sim.steps
     for _ in range(rounds):
         floor.append(floor_loop(sc, steps))
+        if reference is not None:
+            with kernels.using("numpy"):
+                rr = simulate(reference)
+            ph = rr.series.phase_ns.astype(float)
+            ref.append(ph.sum(axis=1) + rr.post_ns / max(len(ph), 1))
         res = simulate(sc)
         ph = res.series.phase_ns.astype(float)
         post = res.post_ns / max(len(ph), 1)  # energies computed after the loop, per step
@@ -91,6 +104,7 @@ def bench(sc: Scenario, rounds: int = 3) -> BenchResult:
         sc.name, sc.robot.name, sc.robot.nv, len(sc.tasks), len(u),
         float(np.median(f)), float(np.percentile(f, 90)), float(np.median(u)), float(np.percentile(u, 90)),
         {p: float(np.median(P[:, i])) for i, p in enumerate(PHASES)},
+        float(np.median(np.concatenate(ref))) / 1e3 if ref else float("nan"),
     )
 
 
@@ -126,6 +140,14 @@ def scaling_scenario(robot: str, levels: int, duration: float) -> Scenario:
     return load_dict(raw, f"<scaling {robot} {levels}>")
 
 
-def scaling(duration: float = 0.5, rounds: int = 1, max_levels: int = 5) -> list[BenchResult]:
+def scaling(duration: float = 0.5, rounds: int = 1, max_levels: int = 5, reference: bool = False) -> list[BenchResult]:
     """us/step for 1..max_levels levels on planar3 (3 DOF), panda (7) and baxter (14)."""
-    return [bench(scaling_scenario(rb, L, duration), rounds) for rb in SCALING_ROBOTS for L in range(1, max_levels + 1)]
+    out = []
+    for rb in SCALING_ROBOTS:
+        for L in range(1, max_levels + 1):
+            ref = None
+            if reference:
+                with kernels.using("numpy"):
+                    ref = scaling_scenario(rb, L, duration)
+            out.append(bench(scaling_scenario(rb, L, duration), rounds, ref))
+    return out

@@ -147,3 +147,13 @@ def test_bench_json_runs(tmp_path):
     assert d["ratio"] == pytest.approx(d["full_us"] / d["floor_us"])
     assert set(d["phases_us"]) == {"state", "model", "tasks", "distances", "projection", "compensation",
                                    "recording", "plant"}
+
+
+def test_bench_reference_runs_numpy_in_the_same_rounds():
+    r = invoke("bench", SCEN / "slider_wall.yaml", "--duration", 0.05, "--rounds", 1, "--json", "--reference")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output[r.output.index("{"):])["slider_wall"]
+    assert d["reference_us"] > 0 and d["speedup"] == pytest.approx(d["reference_us"] / d["full_us"])
+    import os
+
+    assert "NSCLI_KERNELS" not in os.environ  # restored after the reference runs

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 from rich.table import Table
 
+from .. import kernels
 from ..bench import bench
 from ..bench import scaling as run_scaling
 from ..scenario import load_scenario
@@ -25,7 +26,10 @@ DEFAULT = ["scenarios/planar4_sim1.yaml", "scenarios/panda_table.yaml"]
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of tables.")
 @click.option("--scaling", is_flag=True,
               help="Instead of scenarios: us/step vs 1..5 levels on planar3, panda and baxter (synthetic stacks).")
-def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, as_json: bool, scaling: bool) -> None:
+@click.option("--reference", is_flag=True,
+              help="Also time the numpy reference step (NSCLI_KERNELS=numpy) in the same rounds: the kernels' speed-up.")
+def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, as_json: bool, scaling: bool,
+              reference: bool) -> None:
     """Time the nscli control step against the floor loop (PyBullet step + state read +
     Pinocchio terms + gravity PD), interleaved in one process.
 
@@ -38,24 +42,35 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
       nscli bench --duration 2
       nscli bench scenarios/baxter_hands.yaml --json
       nscli bench --scaling
+      nscli bench scenarios/panda_table.yaml --reference
     """
     if scaling:
-        results = {r.scenario: r.as_dict(1e-3) for r in run_scaling(duration or 0.5, rounds)}
+        results = {r.scenario: r.as_dict(1e-3) for r in run_scaling(duration or 0.5, rounds, reference=reference)}
     else:
         paths = list(scenarios) or [Path(p) for p in DEFAULT]
         over = {"sim.duration": duration} if duration else {}
         loaded = [load_scenario(p, over) for p in paths]
-        results = {sc.name: bench(sc, rounds).as_dict(sc.sim.dt) for sc in loaded}
+        refs: list = [None] * len(loaded)
+        if reference:
+            with kernels.using("numpy"):
+                refs = [load_scenario(p, over) for p in paths]
+        results = {sc.name: bench(sc, rounds, ref).as_dict(sc.sim.dt) for sc, ref in zip(loaded, refs)}
     if as_json:
         click.echo(json.dumps(results, indent=2))
         return
     con = report.console()
     t = Table(title=f"nscli bench ({rounds} interleaved rounds; us per step, medians)", title_justify="left")
-    for col in ("scenario", "dof", "levels", "floor", "floor p90", "full", "full p90", "full/floor", "realtime"):
+    cols = ["scenario", "dof", "levels", "floor", "floor p90", "full", "full p90", "full/floor", "realtime"]
+    if reference:
+        cols += ["numpy", "speed-up"]
+    for col in cols:
         t.add_column(col, justify="right" if col != "scenario" else "left")
     for name, r in results.items():
-        t.add_row(name, str(r["dof"]), str(r["levels"]), f"{r['floor_us']:.1f}", f"{r['floor_p90_us']:.1f}",
-                  f"{r['full_us']:.1f}", f"{r['full_p90_us']:.1f}", f"{r['ratio']:.2f}", f"{r['realtime_factor']:.2f}")
+        row = [name, str(r["dof"]), str(r["levels"]), f"{r['floor_us']:.1f}", f"{r['floor_p90_us']:.1f}",
+               f"{r['full_us']:.1f}", f"{r['full_p90_us']:.1f}", f"{r['ratio']:.2f}", f"{r['realtime_factor']:.2f}"]
+        if reference:
+            row += [f"{r['reference_us']:.1f}", f"{r['speedup']:.1f}"]
+        t.add_row(*row)
     con.print(t)
     p = Table(title="per phase (us per step, medians)", title_justify="left")
     p.add_column("scenario")

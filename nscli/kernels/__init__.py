@@ -18,6 +18,7 @@ arithmetic, so runs stay bitwise deterministic on one machine.
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 import numba
@@ -39,9 +40,25 @@ def compiled() -> bool:
     return mode() == "compiled"
 
 
+@contextlib.contextmanager
+def using(value: str):
+    """Build (and run) controllers with kernel mode ``value`` inside the block (``nscli bench --reference``)."""
+    if value not in MODES:
+        raise ValueError(value)
+    old = os.environ.get("NSCLI_KERNELS")
+    os.environ["NSCLI_KERNELS"] = value
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["NSCLI_KERNELS"]
+        else:
+            os.environ["NSCLI_KERNELS"] = old
+
+
 def njit(fn):
     """numba.njit with the project's settings: cached, IEEE math, numpy's error model."""
     return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(fn)
 
 
-__all__ = ["MODES", "compiled", "mode", "njit"]
+__all__ = ["MODES", "compiled", "mode", "njit", "using"]
