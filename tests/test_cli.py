@@ -150,10 +150,11 @@ def test_bench_json_runs(tmp_path):
 
 
 def test_bench_reference_runs_numpy_in_the_same_rounds():
+    import os
+
+    before = os.environ.get("NSCLI_KERNELS")
     r = invoke("bench", SCEN / "slider_wall.yaml", "--duration", 0.05, "--rounds", 1, "--json", "--reference")
     assert r.exit_code == 0, r.output
     d = json.loads(r.output[r.output.index("{"):])["slider_wall"]
     assert d["reference_us"] > 0 and d["speedup"] == pytest.approx(d["reference_us"] / d["full_us"])
-    import os
-
-    assert "NSCLI_KERNELS" not in os.environ  # restored after the reference runs
+    assert os.environ.get("NSCLI_KERNELS") == before  # restored after the reference runs
