@@ -56,6 +56,17 @@ runs:
           torque_rate_violations: {eq: 0}
           torque_jump_max: {lt: 1.0}           # [Nm] (0.457)
       discontinuous:
+        # chaotic (finding, docs/findings.md "Rounding and chaos"): the chattering run
+        # amplifies a rounding difference of 1e-14 rad to 1e-3 rad within 2.8 s (numpy vs
+        # compiled kernels), so what depends on the late trajectory is compared loosely;
+        # the jumps, leaks and the claims below do not depend on it
+        tolerances:
+          "*feasibility_ratio_min": {rel: 0.8}
+          torque_rate_violations: {rel: 0.05}
+          levels.*.time_*: {abs: 0.01}                                  # [s]
+          levels.*.z_min: {rel: 0.3}
+          levels.*.priority_leak_force_max_full: {abs: 1.0e-12}         # round-off
+          levels.tcp.*: {rel: 0.2}
         expect:
           levels.singularity.time_fully_active: {gt: 0.1}              # [s]
           levels.singularity.priority_leak_force_max_full: {lt: 1.0e-9}  # Fig. 6: J^{+T} N tau_2 = 0
