@@ -252,3 +252,17 @@ def test_joint_compliance_kernel():
     assert np.array_equal(err, q[idx] - rx)
     assert np.array_equal(F, -K * err - D * (v[idx] - rv))
     assert math.isclose(V, 0.5 * float(err @ (K * err)), rel_tol=1e-15)
+
+
+def test_kernel_modules_are_self_contained():
+    """numba's cache misses changes in other files: no kernel module imports from another."""
+    import ast
+
+    folder = ROOT / "nscli" / "kernels"
+    for path in folder.glob("*.py"):
+        if path.name == "__init__.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("nscli")):
+                names = {a.name for a in node.names}
+                assert names <= {"njit"}, f"{path.name} imports {names} from {node.module}"

@@ -6,12 +6,21 @@ the kernels do the same arithmetic without numpy's per-call overhead, which on 7
 matrices is most of the cost (``nscli bench``). They are compiled once per machine and
 cached beside the source (numba ``cache=True``).
 
-Which one a run uses is chosen when a controller is built:
+Which one a run uses is read from the environment when its objects are built (tasks when
+the scenario is loaded, the state and hierarchy when the run starts):
 
 - ``NSCLI_KERNELS=compiled`` (default): the kernels;
 - ``NSCLI_KERNELS=numpy``: the reference numpy code (slow, the definition).
 
-The two agree to rounding (tested per kernel and on whole runs: tests/test_kernels.py);
+Each kernel module is self-contained: its kernels call only kernels of the same file.
+numba's cache recognizes a change only in the file of the function it caches, not in
+functions it calls from other files (numba docs, "Cache invalidation"), so a shared
+helper module could leave stale compiled code behind after an edit. That is why the few
+loops for small linear algebra (products, LU with partial pivoting, Cholesky) stand in
+more than one module; tests/test_kernels.py checks that no module imports another's.
+
+The two agree to rounding (tested per kernel in tests/test_kernel*.py, and on whole runs
+in tests/test_kernels.py);
 metrics and baselines are those of the compiled kernels. No ``fastmath``: IEEE
 arithmetic, so runs stay bitwise deterministic on one machine.
 """
