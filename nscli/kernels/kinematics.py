@@ -103,26 +103,3 @@ def manipulability(J6, rows):
         grad[k] *= w
     return w, grad
 
-
-@njit
-def task_rows(J6, Ainv, lin, ang, v):
-    """(J, J v) of a Cartesian task: rows ``lin`` of J6's linear part, rows ``ang`` of Ainv J6[3:]."""
-    n = J6.shape[1]
-    nl = lin.shape[0]
-    m = nl + ang.shape[0]
-    J = np.empty((m, n))
-    for i in range(nl):
-        for c in range(n):
-            J[i, c] = J6[lin[i], c]
-    for i in range(nl, m):
-        r = ang[i - nl]
-        a0, a1, a2 = Ainv[r, 0], Ainv[r, 1], Ainv[r, 2]
-        for c in range(n):
-            J[i, c] = a0 * J6[3, c] + a1 * J6[4, c] + a2 * J6[5, c]
-    xd = np.empty(m)
-    for i in range(m):
-        s = 0.0
-        for c in range(n):
-            s += J[i, c] * v[c]
-        xd[i] = s
-    return J, xd

@@ -180,7 +180,7 @@ def _orientation(R, Rd, E, A):
 
 @njit
 def _rows(J6, A, lin, ang, J):
-    """J = [J6[lin]; (A J6[3:])[ang]] (as kinematics.task_rows)."""
+    """J = [J6[lin]; (A J6[3:])[ang]]: position rows of J6, orientation rows through A = J_l^-1(e)."""
     n = J6.shape[1]
     nl = lin.shape[0]
     for i in range(nl):
