@@ -181,10 +181,14 @@ def test_singular_levels_raise():
     J1[2, 1] = 0.0
     with pytest.raises(np.linalg.LinAlgError, match=r"level 1 is singular at q - h u"):
         kc.tau_mu(Ms, [J1, Js[1], Js[2]], C, v, H)
-    # a level 1e-6 off the span of the levels above (Lambda_2^-1 ~1e-13 of J_2 M^-1 J_2^T,
-    # above rounding, below SINGULAR_TOL): the reference does not raise, the kernel does
+    # a level 1e-6 off the span of the levels above (Lambda_2^-1 ~1e-12 of J_2 M^-1 J_2^T,
+    # above rounding): neither refuses, and they agree as far as the conditioning allows
     J2 = Js[0][:, :1, :] * 3.0 + 1e-6 * rng.normal(size=(1, 1, 4))
-    assert np.all(np.isfinite(reference(Ms, [Js[0], J2, Js[2]], C, v)))
+    ref = reference(Ms, [Js[0], J2, Js[2]], C, v)
+    assert np.all(np.isfinite(ref))
+    assert rel(kc.tau_mu(Ms, [Js[0], J2, Js[2]], C, v, H), ref) < 1e-2
+    # 1e-9 off: below rounding of the Schur complement, the kernel refuses
+    J2 = Js[0][:, :1, :] * 3.0 + 1e-9 * rng.normal(size=(1, 1, 4))
     with pytest.raises(np.linalg.LinAlgError, match="level 2 is singular"):
         kc.tau_mu(Ms, [Js[0], J2, Js[2]], C, v, H)
     # the last level's Jacobian is never used (its null space basis is), so it may be singular

@@ -27,6 +27,12 @@ ROOT = Path(__file__).resolve().parent.parent
 SC = ROOT / "scenarios"
 
 
+@pytest.fixture(autouse=True)
+def _compiled_mode(monkeypatch):
+    """The compiled side of every comparison is compiled whatever the caller's NSCLI_KERNELS."""
+    monkeypatch.setenv("NSCLI_KERNELS", "compiled")
+
+
 def _random_matrix(rng, m, n, rank=None, repeated=False):
     k = min(m, n)
     U, _ = np.linalg.qr(rng.normal(size=(m, m)))
@@ -116,6 +122,7 @@ def test_compiled_hierarchy_partial_presence_and_shared_levels():
     """Presence fractions (a moving task stands twice) and tasks sharing a level."""
     sc = load_scenario(SC / "planar4_priority_swap.yaml")
     h = Controller(sc).hierarchy
+    assert h.compiled
     for st, rng in _states(sc, 20, seed=5):
         evals = [t.evaluate(st) for t in sc.tasks]
         p = float(rng.uniform())
@@ -124,6 +131,7 @@ def test_compiled_hierarchy_partial_presence_and_shared_levels():
                                h.compute_reference(st, evals, stack)):
             assert np.allclose(x, y, rtol=1e-10, atol=1e-10), field
     shared = Hierarchy(sc.tasks, sc.projector.build(), levels=[1, 1, 2])
+    assert shared.compiled
     for st, _ in _states(sc, 10, seed=6):
         evals = [t.evaluate(st) for t in sc.tasks]
         for x, y in zip(shared.compute(st, evals), shared.compute_reference(st, evals)):
@@ -200,6 +208,7 @@ TIMING = ("_us", "_ns", "wall", "compute")
 ])
 def test_whole_runs_compiled_equal_reference(monkeypatch, name, method, duration):
     ov = {"projector.method": method, "sim.duration": duration}
+    assert kernels.compiled()
     fast = _metrics(name, ov)
     monkeypatch.setenv("NSCLI_KERNELS", "numpy")
     ref = _metrics(name, ov)
@@ -266,3 +275,10 @@ def test_kernel_modules_are_self_contained():
             if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("nscli")):
                 names = {a.name for a in node.names}
                 assert names <= {"njit"}, f"{path.name} imports {names} from {node.module}"
+
+
+def test_numba_options_pinned():
+    """IEEE arithmetic and numpy's error model are what the determinism claims rest on;
+    numba's cache does not notice a change of these options (kernels.OPTIONS)."""
+    assert kernels.OPTIONS == {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+    assert hk.levels.targetoptions.get("fastmath") in (False, None) and hk.levels.targetoptions["error_model"] == "numpy"

@@ -65,9 +65,15 @@ def using(value: str):
             os.environ["NSCLI_KERNELS"] = old
 
 
+#: numba options of every kernel. numba's cache does not see a change of these (its index
+#: is keyed on the kernel's own source file), so after editing them delete the cached
+#: code: ``find nscli/kernels -name '*.nb[ci]' -delete`` (tests/test_kernels.py pins them).
+OPTIONS = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+
+
 def njit(fn):
     """numba.njit with the project's settings: cached, IEEE math, numpy's error model."""
-    return numba.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")(fn)
+    return numba.njit(**OPTIONS)(fn)
 
 
-__all__ = ["MODES", "compiled", "mode", "njit", "using"]
+__all__ = ["MODES", "OPTIONS", "compiled", "mode", "njit", "using"]

@@ -29,12 +29,13 @@ Singular levels. Every inverse is a Cholesky factorisation of a Gram matrix; the
 G = J_a M^-1 J_a^T (all rows above the last level) is computed once, its leading blocks
 are the (J_1..J_i) Gram matrices of the levels. A pivot d of row p (level i) is the
 Schur complement of the rows above it, i.e. Lambda_i's, and the factorisation is refused
-when d <= :data:`SINGULAR_TOL` * (J M^-1 J^T)_pp, i.e. when level i's rows are within
-sqrt(SINGULAR_TOL) = 1e-6 rad (in the M^-1 metric) of the span of the rows above them,
-or when M is not positive definite. The kernel returns a status; :func:`tau_mu` turns it
-into ``np.linalg.LinAlgError`` (the runner's "tau_mu needs full-rank levels"). The
-reference raises only on exactly singular matrices (a zero or repeated row, LU pivot 0)
-and returns huge values for numerically singular ones; the kernel raises on both.
+when d <= :data:`SINGULAR_TOL` * (J M^-1 J^T)_pp (16 eps: the pivot is at the rounding
+level of its diagonal, i.e. level i's rows lie within ~6e-8 rad, in the M^-1 metric, of
+the span of the rows above them), or when M is not positive definite. The kernel returns
+a status; :func:`tau_mu` turns it into ``np.linalg.LinAlgError`` (the runner's "tau_mu
+needs full-rank levels"). The reference raises on exactly singular matrices (LU pivot 0);
+closer than ~6e-8 rad both are rounding noise, and only there can the two differ in
+whether they refuse.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ import numpy as np
 
 from ..kernels import njit
 
-SINGULAR_TOL = 1e-12  # relative Cholesky pivot below which a level counts as singular
+SINGULAR_TOL = 16 * 2.220446049250313e-16  # relative Cholesky pivot at rounding level: the level is singular
 
 OK = -1  # status: no singular level
 M_SINGULAR = -2  # status: M is not positive definite
