@@ -847,6 +847,7 @@ class CheckReport:
         return f"nscli check: {head} - " + "; ".join(parts) + f" [{self.wall_s:.1f} s, exit {self.exit_code}]"
 
     def to_json(self) -> dict[str, Any]:
+        from . import kernels
         from .results import library_versions
 
         return {
@@ -857,6 +858,7 @@ class CheckReport:
             "created": self.created,
             "nscli_version": __version__,
             "libraries": library_versions(),
+            "kernels": kernels.mode(),
             "host": {"name": platform.node(), "machine": platform.machine(), "python": platform.python_version(),
                      "system": platform.system()},
             "exit_code": self.exit_code,

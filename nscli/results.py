@@ -135,6 +135,7 @@ def summary(res: RunResult, git: bool = True) -> dict[str, Any]:
         "host": {"name": platform.node(), "machine": platform.machine(), "python": platform.python_version(),
                  "system": platform.system()},
         "libraries": library_versions(),
+        "kernels": res.info.get("kernels"),  # NSCLI_KERNELS of the run: compiled or numpy (README "Speed")
         "git_revision": git_revision(Path(sc.file).resolve().parent) if git else None,
         "metrics": metrics.compute(res),
         "timing": metrics.timing(res),

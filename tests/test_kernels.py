@@ -282,3 +282,13 @@ def test_numba_options_pinned():
     numba's cache does not notice a change of these options (kernels.OPTIONS)."""
     assert kernels.OPTIONS == {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
     assert hk.levels.targetoptions.get("fastmath") in (False, None) and hk.levels.targetoptions["error_model"] == "numpy"
+
+
+def test_metrics_record_the_kernel_mode(monkeypatch):
+    from nscli.results import summary
+
+    sc = load_scenario(SC / "slider_wall.yaml", {"sim.duration": 0.05})
+    assert summary(simulate(sc), git=False)["kernels"] == "compiled"
+    monkeypatch.setenv("NSCLI_KERNELS", "numpy")
+    sc = load_scenario(SC / "slider_wall.yaml", {"sim.duration": 0.05})
+    assert summary(simulate(sc), git=False)["kernels"] == "numpy"
