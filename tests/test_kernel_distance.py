@@ -359,3 +359,11 @@ def test_kernel_jacobian_and_rate_against_finite_differences(panda, baxter, whic
         assert np.abs(ev.J[0] - fd).max() < 1e-5 * max(1.0, np.abs(fd).max()), (ev.J[0], fd)
         zt = (_z_and_zdot(task, st, 0.5 + ht, q + ht * v, v)[0].z - _z_and_zdot(task, st, 0.5 - ht, q - ht * v, v)[0].z) / (2 * ht)
         assert abs(zdot - zt) < 1e-5 * max(1.0, abs(zt)), (zdot, zt)
+
+
+def test_kernel_tolerance_equals_the_reference():
+    """distance.EPS repeats geometry.EPS (kernel modules import nothing but njit)."""
+    from nscli import geometry
+    from nscli.kernels import distance
+
+    assert distance.EPS == geometry.EPS
