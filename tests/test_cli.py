@@ -158,3 +158,25 @@ def test_bench_reference_runs_numpy_in_the_same_rounds():
     d = json.loads(r.output[r.output.index("{"):])["slider_wall"]
     assert d["reference_us"] > 0 and d["speedup"] == pytest.approx(d["reference_us"] / d["full_us"])
     assert os.environ.get("NSCLI_KERNELS") == before  # restored after the reference runs
+
+
+def test_compile_notice_only_when_the_cache_is_cold(monkeypatch):
+    from nscli import kernels
+    from nscli.cli import _compile_notice
+
+    monkeypatch.setattr(kernels, "cache_is_warm", lambda: False)
+    r = CliRunner().invoke(main, ["run", "--help"])
+    assert "compiling" not in r.output  # help never compiles
+    import click
+
+    printed = []
+    monkeypatch.setattr(click, "echo", lambda msg, err=False: printed.append((msg, err)))
+    _compile_notice()
+    assert printed and printed[0][1] and "compiling the control-step kernels" in printed[0][0]
+    printed.clear()
+    monkeypatch.setattr(kernels, "cache_is_warm", lambda: True)
+    _compile_notice()
+    monkeypatch.setenv("NSCLI_KERNELS", "numpy")
+    monkeypatch.setattr(kernels, "cache_is_warm", lambda: False)
+    _compile_notice()
+    assert printed == []

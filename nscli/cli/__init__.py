@@ -35,6 +35,30 @@ class Group(click.Group):
         except NscliError as exc:
             raise click.ClickException(str(exc)) from None
 
+    def resolve_command(self, ctx: click.Context, args: list[str]):
+        name, cmd, rest = super().resolve_command(ctx, args)
+        if name in SIMULATING and not {"-h", "--help"} & set(rest):
+            _compile_notice()
+        return name, cmd, rest
+
+
+#: commands that run simulations (the first one on a fresh install compiles the kernels)
+SIMULATING = {"run", "compare", "sweep", "check", "bench"}
+
+
+def _compile_notice() -> None:
+    """One line on stderr before numba first compiles the kernels (the hierarchy kernel,
+    used by every run, is the marker; kernels of distances, tau_mu etc. compile on their
+    own first use, a few seconds each)."""
+    from .. import kernels
+
+    try:
+        if kernels.compiled() and kernels.cache_is_warm() is False:
+            click.echo("nscli: compiling the control-step kernels on their first use on this install "
+                       "(10-30 s, cached afterwards; NSCLI_KERNELS=numpy skips them)", err=True)
+    except NscliError:
+        pass  # an invalid NSCLI_KERNELS is reported by the command itself
+
 
 @click.group(cls=Group, context_settings=CONTEXT)
 @click.version_option(__version__, prog_name="nscli")

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
+from pathlib import Path
 
 import numba
 
@@ -71,9 +73,19 @@ def using(value: str):
 OPTIONS = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 
 
+def cache_is_warm() -> bool | None:
+    """Whether this Python's compiled kernels are in numba's cache beside the source
+    (None where that folder is not writable and numba caches elsewhere: cannot tell)."""
+    here = Path(__file__).parent
+    if not os.access(here, os.W_OK):
+        return None
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    return any((here / "__pycache__").glob(f"hierarchy.levels-*.{tag}.nbi"))
+
+
 def njit(fn):
     """numba.njit with the project's settings: cached, IEEE math, numpy's error model."""
     return numba.njit(**OPTIONS)(fn)
 
 
-__all__ = ["MODES", "OPTIONS", "compiled", "mode", "njit", "using"]
+__all__ = ["MODES", "OPTIONS", "cache_is_warm", "compiled", "mode", "njit", "using"]
