@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from nscli import metrics
+from nscli.kernels import using
 from nscli.runner import simulate
 from nscli.scenario import load_scenario
 
@@ -17,3 +18,12 @@ def run(name: str, **overrides):
     res = simulate(sc)
     assert not res.diverged, res.diverged_reason
     return res, metrics.compute(res)
+
+
+def twins(make):
+    """(compiled, reference) results of make() built under each kernel mode (NSCLI_KERNELS)."""
+    with using("compiled"):
+        c = make()
+    with using("numpy"):
+        r = make()
+    return c, r

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
+from scenario_runs import twins
 
 from nscli.kernels import rotation as kr
 from nscli.kernels import using
@@ -115,13 +116,6 @@ def test_jlog3_is_the_inverse_left_jacobian():
 
 
 # --- Cartesian tasks: compiled vs numpy reference ----------------------------------------------
-def twins(make):
-    """(compiled, reference) scenarios built by make() under each kernel mode."""
-    with using("compiled"):
-        c = make()
-    with using("numpy"):
-        r = make()
-    return c, r
 
 
 def moving_rpy():

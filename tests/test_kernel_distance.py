@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scenario_runs import twins
 
 from nscli import geometry as g
 from nscli.activation import Activation
@@ -32,13 +33,6 @@ TOL = 1e-12
 I3 = np.eye(3)
 
 
-def twins(make):
-    """(compiled, reference) results of make() built under each kernel mode."""
-    with using("compiled"):
-        c = make()
-    with using("numpy"):
-        r = make()
-    return c, r
 
 
 def deviation(ec, er) -> dict[str, float]:

@@ -221,6 +221,19 @@ def _decompose(M, J, off, nreg, last, Minv, X, Jb, Lam, P):
 
 
 @njit
+def _mv(A, x):
+    """A x by rows, in the order the sums of this module use."""
+    m, n = A.shape
+    y = np.zeros(m)
+    for i in range(m):
+        t = 0.0
+        for p in range(n):
+            t += A[i, p] * x[p]
+        y[i] = t
+    return y
+
+
+@njit
 def tau_mu_kernel(M3, J3, off, C, v, h):
     """(tau_mu, status, configuration) of 2013 eq. (22).
 
@@ -260,13 +273,7 @@ def tau_mu_kernel(M3, J3, off, C, v, h):
             for p in range(n):
                 t += Mi[i, p] * C[p, j]
             MinvC[i, j] = t
-    # v_j = Jbar_j q' (levels < r)
-    vel = np.zeros(ma)
-    for i in range(ma):
-        t = 0.0
-        for p in range(n):
-            t += Jb[0, i, p] * v[p]
-        vel[i] = t
+    vel = _mv(Jb[0], v)  # v_j = Jbar_j q' (levels < r)
     # s_j = (M^-1 C X_j + dX_j) v_j for j < r (n-vectors)
     s = np.zeros((nreg, n))
     for j in range(nreg):
@@ -280,30 +287,11 @@ def tau_mu_kernel(M3, J3, off, C, v, h):
                 dt += (X[1, i, p] - X[2, i, p]) * scale * vel[p]
             w[i] = t
             s[j, i] = dt
+        cw = _mv(MinvC, w)
         for i in range(n):
-            t = 0.0
-            for p in range(n):
-                t += MinvC[i, p] * w[p]
-            s[j, i] += t
-    # the last level: X_r v_r = P M q'
-    Mv = np.zeros(n)
-    for i in range(n):
-        t = 0.0
-        for p in range(n):
-            t += M[i, p] * v[p]
-        Mv[i] = t
-    wr = np.zeros(n)
-    for i in range(n):
-        t = 0.0
-        for p in range(n):
-            t += P[i, p] * Mv[p]
-        wr[i] = t
-    cwr = np.zeros(n)  # M^-1 C X_r v_r
-    for i in range(n):
-        t = 0.0
-        for p in range(n):
-            t += MinvC[i, p] * wr[p]
-        cwr[i] = t
+            s[j, i] += cw[i]
+    wr = _mv(P, _mv(M, v))  # the last level: X_r v_r = P M q'
+    cwr = _mv(MinvC, wr)  # M^-1 C X_r v_r
     # levels i < r: Jbar_i^T Lambda_i (Jbar_i (sum_{j != i, j < r} s_j + M^-1 C X_r v_r) - dJbar_i X_r v_r)
     u = np.zeros(n)
     for lev in range(nreg):
@@ -340,23 +328,9 @@ def tau_mu_kernel(M3, J3, off, C, v, h):
         for j in range(nreg):
             t += s[j, i]
         u[i] = t
-    y = np.zeros(n)
+    last = _mv(M, _mv(P, _mv(M, u)))
     for i in range(n):
-        t = 0.0
-        for p in range(n):
-            t += M[i, p] * u[p]
-        y[i] = t
-    z = np.zeros(n)
-    for i in range(n):
-        t = 0.0
-        for p in range(n):
-            t += P[i, p] * y[p]
-        z[i] = t
-    for i in range(n):
-        t = 0.0
-        for p in range(n):
-            t += M[i, p] * z[p]
-        tau[i] += t
+        tau[i] += last[i]
     return tau, OK, 0
 
 
