@@ -49,6 +49,19 @@ def mm(A, B):
 
 
 @njit
+def _sub_abt(B, A, V):
+    """B -= A V^T in place (the sums in the order of mm)."""
+    n, k = A.shape
+    m = V.shape[0]
+    for i in range(n):
+        for c in range(m):
+            t = 0.0
+            for j in range(k):
+                t += A[i, j] * V[c, j]
+            B[i, c] -= t
+
+
+@njit
 def mv(A, x):
     """A @ x by loops."""
     n, k = A.shape
@@ -329,8 +342,17 @@ def levels(J, off, F, gate_in, st_task, st_p, st_level, L, Linv, dynamic, method
                 BV = mm(B, V)
                 for j in range(kk):
                     BV[:, j] *= cvec[j]
-                B = B - mm(BV, V.T)
-    ent = mm(ent_t, L.T) if dynamic else ent_t
+                _sub_abt(B, BV, V)  # B -= BV V^T, in place
+    if dynamic:  # ent = ent_t L^T: the entries' torques in joint coordinates
+        ent = np.zeros((ne, n))
+        for e in range(ne):
+            for c in range(n):
+                t = 0.0
+                for k in range(c + 1):  # L is lower triangular
+                    t += ent_t[e, k] * L[c, k]
+                ent[e, c] = t
+    else:
+        ent = ent_t
     for e in range(ne):
         i = st_task[e]
         for c in range(n):
