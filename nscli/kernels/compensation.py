@@ -89,6 +89,21 @@ def _chol_solve(L, k, B):
 
 
 @njit
+def _mm(A, B):
+    """A B, each entry summed in the order of p (the order of every product in this module)."""
+    m, k = A.shape
+    n = B.shape[1]
+    C = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            t = 0.0
+            for p in range(k):
+                t += A[i, p] * B[p, j]
+            C[i, j] = t
+    return C
+
+
+@njit
 def _decompose(M, J, off, nreg, last, Minv, X, Jb, Lam, P):
     """The 2013 coordinates of one configuration for the levels 0..nreg-1 (X (n, ma),
     Jb (ma, n), Lam (ma, ma) block diagonal, ma = off[nreg]) and, if ``last``, the
@@ -119,13 +134,7 @@ def _decompose(M, J, off, nreg, last, Minv, X, Jb, Lam, P):
             Minv[i, j] = t
             Minv[j, i] = t
     # W = J_a M^-1, G = W J_a^T and its Cholesky factor (leading blocks: the levels' Gram matrices)
-    W = np.zeros((ma, n))
-    for i in range(ma):
-        for j in range(n):
-            t = 0.0
-            for p in range(n):
-                t += J[i, p] * Minv[p, j]
-            W[i, j] = t
+    W = _mm(J[:ma], Minv)
     G = np.empty((ma, ma))
     for i in range(ma):
         for j in range(i + 1):
@@ -153,12 +162,7 @@ def _decompose(M, J, off, nreg, last, Minv, X, Jb, Lam, P):
     for i in range(k0):
         for j in range(k0):
             Lam[i, j] = E[i, j]
-    for i in range(n):
-        for j in range(k0):
-            t = 0.0
-            for p in range(k0):
-                t += W[p, i] * E[p, j]
-            X[i, j] = t
+    X[:, :k0] = _mm(W[:k0].T, E)
     for i in range(k0):
         for j in range(n):
             Jb[i, j] = J[i, j]
@@ -182,27 +186,9 @@ def _decompose(M, J, off, nreg, last, Minv, X, Jb, Lam, P):
             break
         b = off[lev + 1]
         k = b - a
-        Z = np.zeros((k, n))  # eq. (13)
-        for i in range(k):
-            for j in range(n):
-                t = 0.0
-                for p in range(n):
-                    t += J[a + i, p] * Pl[p, j]
-                Z[i, j] = t
-        ZM = np.zeros((k, n))
-        for i in range(k):
-            for j in range(n):
-                t = 0.0
-                for p in range(n):
-                    t += Z[i, p] * M[p, j]
-                ZM[i, j] = t
-        Lz = np.empty((k, k))  # Lambda_i = Z M Z^T
-        for i in range(k):
-            for j in range(k):
-                t = 0.0
-                for p in range(n):
-                    t += ZM[i, p] * Z[j, p]
-                Lz[i, j] = t
+        Z = _mm(J[a:b], Pl)  # eq. (13)
+        ZM = _mm(Z, M)
+        Lz = _mm(ZM, Z.T)  # Lambda_i = Z M Z^T
         LL = np.zeros((k, k))
         sc = np.empty(k)
         for i in range(k):
@@ -266,13 +252,7 @@ def tau_mu_kernel(M3, J3, off, C, v, h):
     scale = speed / (2.0 * h)
     M = M3[0]
     Mi = Minv[0]
-    MinvC = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            t = 0.0
-            for p in range(n):
-                t += Mi[i, p] * C[p, j]
-            MinvC[i, j] = t
+    MinvC = _mm(Mi, C)
     vel = _mv(Jb[0], v)  # v_j = Jbar_j q' (levels < r)
     # s_j = (M^-1 C X_j + dX_j) v_j for j < r (n-vectors)
     s = np.zeros((nreg, n))

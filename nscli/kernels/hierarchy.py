@@ -241,14 +241,9 @@ def _lstsq(A, b):
 @njit
 def _pinv_t_norm(J, x):
     """|J^{+T} x| = |(J J^T)^-1 J x| for full row rank J (least squares where it is not)."""
-    m, n = J.shape
+    m = J.shape[0]
     A = mm(J, J.T)
-    b = np.zeros(m)
-    for r in range(m):
-        s = 0.0
-        for c in range(n):
-            s += J[r, c] * x[c]
-        b[r] = s
+    b = mv(J, x)
     if m == 1:
         return abs(b[0] / A[0, 0]) if A[0, 0] > 1e-300 else 0.0
     y, ok = _solve(A, b)
