@@ -67,6 +67,11 @@ def _directions(Jhat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return S, Vt.T
 
 
+def _row_offsets(dims: list[int]) -> np.ndarray:
+    """Row offsets (int64, len(dims) + 1) of Jacobians with ``dims`` rows stacked in order."""
+    return np.concatenate(([0], np.cumsum(dims))).astype(np.int64)
+
+
 def _pinv_t_times(J: np.ndarray, x: np.ndarray) -> np.ndarray:
     """J^{+T} x = (J J^T)^-1 J x for full row rank J (least squares where it is not)."""
     A = J @ J.T
@@ -95,9 +100,7 @@ class Hierarchy:
         code, prm = projector.kernel_rule()
         self._rule = (code, np.array(prm + (0.0,) * (3 - len(prm)), dtype=float))
         self._fixed = (np.arange(self.r), np.ones(self.r), np.array(self.levels))
-        self._dims = [t.dim for t in tasks]
-        self._off = np.concatenate(([0], np.cumsum(self._dims))).astype(np.int64)
-        self._ones = np.ones(self.r)
+        self._off = _row_offsets([t.dim for t in tasks])
         self._constraints = [i for i, t in enumerate(tasks) if t.activation is not None]
 
     def evaluate(self, state: State) -> list[TaskEval]:
@@ -170,8 +173,8 @@ class Hierarchy:
         F = np.concatenate([ev.F for ev in evals])
         off = self._off
         if J.shape[0] != off[-1]:  # a task's J is (dim, n) by contract; recover if one is not
-            off = np.concatenate(([0], np.cumsum([ev.J.shape[0] for ev in evals]))).astype(np.int64)
-        gates = self._ones.copy()  # regular tasks: 1 under every projector
+            off = _row_offsets([ev.J.shape[0] for ev in evals])
+        gates = np.ones(r)  # regular tasks: 1 under every projector
         proj = self.projector
         for i in self._constraints:
             gates[i] = proj.gate(self.tasks[i], evals[i])

@@ -116,7 +116,7 @@ class Controller:
 
         ``evals`` (this step's task evaluations) saves recomputing the Jacobians at q.
         Raises LinAlgError where a level is singular (2013 assumes full-rank levels; the
-        compiled kernel also where a level is within ~1e-6 rad of singular, see
+        compiled kernel where its pivot is at rounding level, see
         :mod:`nscli.kernels.compensation`).
         """
         v = state.v
@@ -128,19 +128,17 @@ class Controller:
         sp.update(state.t, state.q + FD_STEP * u, v, kinematics_only=True)
         sm.update(state.t, state.q - FD_STEP * u, v, kinematics_only=True)
         tasks = self.sc.tasks
-        if self.compiled:  # fill the kernel's stacked buffers: M and the level Jacobians at q, q+, q-
-            M3, J3, off = self._M3, self._J3, self._off
-            M3[0], M3[1], M3[2] = state.M, sp.M, sm.M
-            for j, i in enumerate(self.regular):
-                a, b = off[j], off[j + 1]
-                J3[0, a:b] = tasks[i].jacobian(state) if evals is None else evals[i].J  # type: ignore[attr-defined]
-                J3[1, a:b] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
-                J3[2, a:b] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
+        # M and the level Jacobians at q, q+, q-, stacked (the kernel reads them as they are)
+        M3, J3, off = self._M3, self._J3, self._off
+        M3[0], M3[1], M3[2] = state.M, sp.M, sm.M
+        for j, i in enumerate(self.regular):
+            a, b = off[j], off[j + 1]
+            J3[0, a:b] = tasks[i].jacobian(state) if evals is None else evals[i].J  # type: ignore[attr-defined]
+            J3[1, a:b] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
+            J3[2, a:b] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
+        if self.compiled:
             return compiled_compensation.tau_mu_stacked(M3, J3, off, state.C, v, FD_STEP)
-        Ms = np.stack([state.M, sp.M, sm.M])
-        Js = [np.stack([tasks[i].jacobian(state) if evals is None else evals[i].J,  # type: ignore[attr-defined]
-                        tasks[i].jacobian(sp), tasks[i].jacobian(sm)]) for i in self.regular]  # type: ignore[attr-defined]
-        dec = compensation.decompose(Ms, Js)
+        dec = compensation.decompose(M3, [J3[:, off[j]:off[j + 1]] for j in range(len(self.regular))])
         return compensation.tau_mu(compensation.split(dec, 0), compensation.split(dec, 1), compensation.split(dec, 2),
                                    FD_STEP, state.M, state.C, state.v)
 
@@ -163,14 +161,14 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     gcomp = sc.controller.gravity_compensation
     vmax = sc.sim.max_joint_velocity
     effort = sc.robot.effort if sc.sim.torque_limits else None
-    result = RunResult(sc, ser, info={"kernels": kernels.mode()})
+    result = RunResult(sc, ser, info={"kernels": "compiled" if ctl.compiled else "numpy"})
     energies = None
     if ctl.energies:  # M and the regular levels' Jacobians per step, for the 2013 level energies
         energies = (np.zeros((N, n, n)), [np.zeros((N, sc.tasks[i].dim, n)) for i in regular])
     perf = time.perf_counter_ns
     check, saturate, finite, sum_levels = (
         (_diverged_compiled, step_kernels.saturate, step_kernels.all_finite, step_kernels.sum_levels)
-        if kernels.compiled() else (_diverged, _saturate, _all_finite, _sum_levels))
+        if ctl.compiled else (_diverged, _saturate, _all_finite, _sum_levels))
     applied = np.zeros(n)
     wall0 = time.perf_counter()
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
@@ -283,7 +281,7 @@ def _saturate(tau: np.ndarray, effort: np.ndarray, out: np.ndarray) -> bool:
 
 
 def _diverged_compiled(q: np.ndarray, v: np.ndarray, vmax: float) -> str | None:
-    code, fastest = step_kernels.check_state(q, v, vmax)
+    code, _ = step_kernels.check_state(q, v, vmax)
     if code == 0:
         return None
     return _diverged(q, v, vmax)  # the message

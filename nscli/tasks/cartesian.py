@@ -53,7 +53,6 @@ class CartesianTask(Compliance):
         self.lin = self.rows[self.rows < 3]
         self.ang = self.rows[self.rows >= 3] - 3
         self.has_rot = len(self.ang) > 0
-        self._full = bool(np.array_equal(self.rows, np.arange(6)))  # pose: no row selection needed
         self._rd_key: tuple | None = None
         self._rd = np.eye(3)
         # compiled path: [rpy_d; R_d; R_dh] converted in _convert (rpy_d nan: none yet)
@@ -89,11 +88,6 @@ class CartesianTask(Compliance):
         J6 = state.frame_jacobian(self.frame_id)
         if Ainv is None:
             return J6[self.rows]
-        if self._full:
-            J = np.empty(J6.shape)
-            J[:3] = J6[:3]
-            np.matmul(Ainv, J6[3:], out=J[3:])
-            return J
         return np.vstack([J6[self.lin], (Ainv @ J6[3:])[self.ang]])
 
     def jacobian(self, state: State) -> np.ndarray:
