@@ -312,7 +312,8 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
     ``load_error`` and are reported as failed-to-run. ``baselines`` overrides the
     file's ``baselines`` folder (relative to the working directory).
     """
-    from .projectors import METHODS
+    from .registry import methods as registered
+    from .registry import shipped_methods
     from .scenario import load_scenario
 
     path = Path(path)
@@ -366,7 +367,7 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
             raise SuiteError(f, f"{p}.name", f"must be a folder name (letters, digits, _ . -), got {rid!r}")
         methods = node.get("methods")
         if methods is None:
-            methods = {m: None for m in METHODS}
+            methods = {m: None for m in shipped_methods()}
         elif isinstance(methods, list):
             methods = {m: None for m in methods}
         if not isinstance(methods, dict) or not methods:
@@ -375,8 +376,8 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
         run_exp = _expectations(f, node.get("expect"), f"{p}.expect", sc)
         for m, mnode in methods.items():
             mp = f"{p}.methods.{m}"
-            if m not in METHODS:
-                raise SuiteError(f, mp, f"unknown method; {did_you_mean(str(m), list(METHODS))}")
+            if m not in registered():
+                raise SuiteError(f, mp, f"unknown method; {did_you_mean(str(m), list(registered()))}")
             mnode = _mapping(f, mnode or {}, mp, METHOD_KEYS)
             key = f"{rid}/{m}"
             if key in seen:

@@ -113,7 +113,8 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["priority_leak_max_transition"] = _max(s.leak_acc[trans, i])
             L["priority_leak_force_max"] = _max(s.leak_force[:, i])
             L["priority_leak_force_max_full"] = _max(s.leak_force[full, i])
-            L["time_fully_active"] = float(np.sum(full) * dt)
+            undefined = N and (np.isnan(s.act_min[:, i]).all() or np.isnan(s.gate[:, i]).all())
+            L["time_fully_active"] = None if undefined else float(np.sum(full) * dt)
         if lvl[i] > top_level or sc.schedule is not None:
             raw = np.linalg.norm(s.tau_raw[:, i], axis=1)
             proj = np.linalg.norm(s.tau_levels[:, i], axis=1)
@@ -121,16 +122,17 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["feasibility_ratio_min"] = _f(np.min(proj[good] / raw[good])) if np.any(good) else None
         if task.is_constraint:
             a = s.gate[:, i]
-            L["activation_switches"] = activation_switches(a)
-            L["time_active"] = float(np.sum(a > 0.0) * dt)
-            L["time_full"] = float(np.sum(a >= FULL) * dt)
+            gated = not (N and np.isnan(a).all())  # nan: the method defines no constraint activation
+            L["activation_switches"] = activation_switches(a) if gated else None
+            L["time_active"] = float(np.sum(a > 0.0) * dt) if gated else None
+            L["time_full"] = float(np.sum(a >= FULL) * dt) if gated else None
             L["z_max"] = _max(s.z[:, i])
             L["z_min"] = _f(np.min(s.z[:, i])) if N else None
             act = task.activation
             engaged = (s.z[:, i] - act.start) / act.width > 0.0
             L["contact_episodes"] = int(np.sum(engaged[1:] & ~engaged[:-1]) + (1 if N and engaged[0] else 0))
             L["time_in_contact_zone"] = float(np.sum(engaged) * dt)
-            if task.kind in ("collision", "self_collision"):
+            if task.reports_distance:
                 L["min_distance"] = _f(np.min(s.distance[:, i])) if N else None
                 L["penetration_max"] = max(0.0, -(L["min_distance"] or 0.0))
         else:
@@ -143,6 +145,8 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["energy_final"] = _f(S[-1]) if N else None
         levels[task.name] = L
     out["levels"] = levels
+    if res.info.get("method_metrics"):  # the method's own metrics (Resolver.summary)
+        out["method"] = res.info["method_metrics"]
     if sc.schedule is not None:
         out["events"] = _events(res, jump)
     return out

@@ -101,7 +101,7 @@ def timeseries_frame(res: RunResult) -> pd.DataFrame:
         cols[f"activation_min.{task.name}"] = s.act_min[:, i]
         if task.is_constraint:
             cols[f"z.{task.name}"] = s.z[:, i]
-            if task.kind in ("collision", "self_collision"):
+            if task.reports_distance:
                 cols[f"distance.{task.name}"] = s.distance[:, i]
                 for w, side in enumerate(("robot", "other")):
                     for c, ax in enumerate("xyz"):

@@ -5,7 +5,8 @@ One control step k (t_k = k dt):
 1. read q, q' from PyBullet;
 2. ``State.update`` (kinematics, M, its Cholesky factor, g);
 3. every task gives (J_i, F_i) (:mod:`nscli.tasks`);
-4. the hierarchy projects them (:mod:`nscli.hierarchy`);
+4. the method's resolver turns them into level torques (:mod:`nscli.projectors.base`; the
+   shipped methods: the hierarchy of :mod:`nscli.projectors.hierarchy`);
 5. tau = sum_i tau_i + tau_mu + g (2013, eq. (19)); tau_mu of eq. (22) if enabled;
 6. the step is recorded into preallocated arrays and tau is applied for one step.
 
@@ -21,18 +22,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import compensation, kernels
-from .hierarchy import Hierarchy, LevelsOut
+from . import compensation
 from .kernels import compensation as compiled_compensation
 from .kernels import step as step_kernels
 from .plant import Plant
+from .projectors.base import DIAGNOSTICS, LevelsOut, Problem
 from .scenario import Scenario
 from .state import State
 
 FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
-DISTANCE_KINDS = ("collision", "self_collision")
 
 
 @dataclass
@@ -50,8 +50,8 @@ class Series:
     error: np.ndarray  # (N, r) ||x_i - x_i,d|| (constraints: how far z is past start)
     potential: np.ndarray  # (N, r) V_i
     kinetic: np.ndarray  # (N, r) 1/2 v_i^T Lambda_i v_i (nan where not defined)
-    gate: np.ndarray  # (N, r) constraint activation a(z) used by the method (1: regular)
-    act_min: np.ndarray  # (N, r) smallest direction activation of the level
+    gate: np.ndarray  # (N, r) constraint activation a(z) used by the method (1: regular; nan: not defined by it)
+    act_min: np.ndarray  # (N, r) smallest direction activation of the level (nan: not defined by the method)
     z: np.ndarray  # (N, r) activation variable (nan: regular task)
     leak_acc: np.ndarray  # (N, r)
     leak_force: np.ndarray  # (N, r)
@@ -91,25 +91,39 @@ def _alloc(N: int, n: int, r: int) -> Series:
 
 
 class Controller:
-    """Computes tau from a State: the hierarchy plus gravity and tau_mu (2013, eq. (19))."""
+    """Computes tau from a State: the method's level torques plus gravity and tau_mu (2013, eq. (19)).
+
+    Everything runs in the scenario's kernel mode (``sc.kernels``, fixed when it was loaded),
+    so a run never mixes compiled and numpy code.
+    """
 
     def __init__(self, sc: Scenario) -> None:
         self.sc = sc
-        self.hierarchy = Hierarchy(sc.tasks, sc.projector.build(), dynamic=sc.projector.weighting == "dynamic",
-                                   levels=sc.levels)
+        self.kernels = sc.kernels
+        self.compiled = self.kernels == "compiled"
+        self.method = sc.projector.build()
+        self.problem = Problem(sc.tasks, list(sc.levels) or list(range(1, len(sc.tasks) + 1)),
+                               sc.projector.weighting == "dynamic", self.kernels, sc.robot, sc.sim.dt, sc.schedule)
+        self.resolver = self.method.resolver(self.problem)
+        #: the per-level diagnostics the method does not define (recorded as nan)
+        self.undefined = sorted(DIAGNOSTICS - type(self.method).diagnostics)
         self.regular = [i for i, t in enumerate(sc.tasks) if not t.is_constraint]
         self.energies = len(self.regular) >= 1 and sc.schedule is None  # 2013 energies need a fixed stack
         self.comp = sc.controller.coriolis_compensation
-        self.compiled = kernels.compiled()
         if self.comp:
             g = sc.sim.gravity
-            self.state_p = State(sc.robot, g)
-            self.state_m = State(sc.robot, g)
+            self.state_p = State(sc.robot, g, kernels=self.kernels)
+            self.state_m = State(sc.robot, g, kernels=self.kernels)
             n = sc.robot.nv
             dims = [sc.tasks[i].dim for i in self.regular]
             self._off = compiled_compensation.offsets(dims)
             self._M3 = np.zeros((3, n, n))
             self._J3 = np.zeros((3, sum(dims), n))
+
+    @property
+    def hierarchy(self):
+        """The resolver (the :class:`~nscli.projectors.hierarchy.Hierarchy` of the shipped methods)."""
+        return self.resolver
 
     def tau_mu(self, state: State, evals: list | None = None) -> np.ndarray:
         """tau_mu of 2013 eq. (22); the decompositions at q and q +- h q'/|q'| in one stacked call.
@@ -133,9 +147,9 @@ class Controller:
         M3[0], M3[1], M3[2] = state.M, sp.M, sm.M
         for j, i in enumerate(self.regular):
             a, b = off[j], off[j + 1]
-            J3[0, a:b] = tasks[i].jacobian(state) if evals is None else evals[i].J  # type: ignore[attr-defined]
-            J3[1, a:b] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
-            J3[2, a:b] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
+            J3[0, a:b] = tasks[i].jacobian(state) if evals is None else evals[i].J
+            J3[1, a:b] = tasks[i].jacobian(sp)
+            J3[2, a:b] = tasks[i].jacobian(sm)
         if self.compiled:
             return compiled_compensation.tau_mu_stacked(M3, J3, off, state.C, v, FD_STEP)
         dec = compensation.decompose(M3, [J3[:, off[j]:off[j + 1]] for j in range(len(self.regular))])
@@ -153,7 +167,9 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     dt = sc.sim.dt
     ser = _alloc(N, n, r)
     ctl = Controller(sc)
-    state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp)
+    state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp, kernels=ctl.kernels)
+    for name in ctl.undefined:  # diagnostics the method does not define: nan, never a made-up 0
+        getattr(ser, name)[...] = np.nan
     regular = ctl.regular
     sched = sc.schedule
     if sched is not None:
@@ -161,7 +177,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     gcomp = sc.controller.gravity_compensation
     vmax = sc.sim.max_joint_velocity
     effort = sc.robot.effort if sc.sim.torque_limits else None
-    result = RunResult(sc, ser, info={"kernels": "compiled" if ctl.compiled else "numpy"})
+    result = RunResult(sc, ser, info={"kernels": ctl.kernels})
     energies = None
     if ctl.energies:  # M and the regular levels' Jacobians per step, for the 2013 level energies
         energies = (np.zeros((N, n, n)), [np.zeros((N, sc.tasks[i].dim, n)) for i in regular])
@@ -174,7 +190,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
         k = 0
         tasks = sc.tasks
-        is_dist = [t.kind in DISTANCE_KINDS for t in tasks]
+        is_dist = [t.reports_distance for t in tasks]
+        solve = ctl.resolver.solve
         ph = ser.phase_ns
         every = max(1, N // 100)
         for k in range(N):
@@ -206,7 +223,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 else:
                     evals.append(task.evaluate(state))
             c2 = perf()
-            out = ctl.hierarchy.compute(state, evals, stack, LevelsOut(
+            out = solve(state, evals, stack, LevelsOut(
                 ser.tau_levels[k], ser.tau_raw[k], ser.gate[k], ser.act_min[k], ser.leak_acc[k], ser.leak_force[k]))
             tau = sum_levels(out.tau, state.g, gcomp)
             c3 = perf()
@@ -254,6 +271,9 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
             ph[k] = (t0 - c0, c1 - t0, c2 - c1 - dist_ns, dist_ns, c3 - c2, c4 - c3, c5 - c4, c6 - c5)
         else:
             k = N
+    method_metrics = ctl.resolver.summary()
+    if method_metrics:
+        result.info["method_metrics"] = method_metrics
     if energies is not None and k > 0:
         p0 = perf()
         ser.kinetic[:k, regular] = compensation.kinetic_energies_batch(

@@ -9,7 +9,6 @@ every default filled in (it is stored with the results).
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,40 +17,23 @@ import numpy as np
 import yaml
 
 from . import activation as act_mod
-from . import geometry
-from .activation import Activation
+from . import geometry, registry
+from . import kernels as _kernels
 from .errors import NscliError, ScenarioError, did_you_mean
-from .projectors import METHODS, Continuous, DampedLeastSquares, Discontinuous, Projector
+from .projectors.base import Method
+from .reader import Reader
 from .robot import RobotModel, available_robots, load_robot_spec, spec_from_urdf
 from .schedule import Event, Schedule, ScheduleError
-from .tasks import KINDS, CartesianTask, Collision, JointLimit, JointTask, Manipulability, SelfCollision, Task
-from .tasks.base import Compliance
-from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
+from .tasks.base import COMMON_KEYS, Compliance, Context, Task
 from .trajectory import Reference
 from .world import Obstacle
 
 SCHEMA = 1
-_MISSING = object()
-
 TOP_KEYS = {"schema", "name", "description", "robot", "sim", "world", "tasks", "schedule", "projector", "controller",
             "metrics"}
+#: keys of the projector section shared by every method (each method adds its own, Method.keys)
+PROJECTOR_KEYS = {"method", "weighting", "shape"}
 OBSTACLE_KINDS = ("box", "sphere", "capsule", "cylinder", "mesh")
-KIND_AXES = {
-    "cartesian_position": POSITION_AXES,
-    "cartesian_orientation": ORIENTATION_AXES,
-    "cartesian_pose": POSITION_AXES + ORIENTATION_AXES,
-}
-COMMON_TASK_KEYS = {"name", "kind", "stiffness", "damping", "level"}
-TASK_KEYS = {
-    "cartesian_position": {"frame", "axes", "target", "trajectory"},
-    "cartesian_orientation": {"frame", "axes", "target", "trajectory"},
-    "cartesian_pose": {"frame", "axes", "target", "trajectory"},
-    "joint": {"joints", "target", "trajectory"},
-    "joint_limit": {"joint", "activation"},
-    "manipulability": {"of", "activation"},
-    "collision": {"links", "obstacles", "activation", "smoothing"},
-    "self_collision": {"links", "other", "activation", "smoothing"},
-}
 
 
 @dataclass(frozen=True)
@@ -69,19 +51,15 @@ class SimSpec:
 
 @dataclass(frozen=True)
 class ProjectorSpec:
-    method: str
-    weighting: str  # dynamic | identity
-    shape: str  # cubic | linear
-    epsilon: float
-    damping: float
-    singular: Activation  # continuous: A_des(sigma)
+    """The ``projector:`` section: the chosen method with its own parameters, and the shared keys."""
 
-    def build(self) -> Projector:
-        if self.method == "continuous":
-            return Continuous(self.singular)
-        if self.method == "discontinuous":
-            return Discontinuous(self.epsilon)
-        return DampedLeastSquares(self.damping)
+    method: str  # name of the method (nscli.registry.methods())
+    weighting: str  # dynamic | identity
+    shape: str  # cubic | linear: default shape of activations (constraints, schedule, continuous' A_des(sigma))
+    impl: Method  # the chosen method, its parameters parsed from this section
+
+    def build(self) -> Method:
+        return self.impl
 
 
 @dataclass(frozen=True)
@@ -114,96 +92,18 @@ class Scenario:
     world: list[Obstacle] = field(default_factory=list)
     schedule: Schedule | None = None
     levels: list[int] = field(default_factory=list)  # level of each task; equal numbers share a level
+    kernels: str = "compiled"  # kernel mode of the tasks and of every run of this scenario
 
     @property
     def method(self) -> str:
         return self.projector.method
 
 
-class _Reader:
-    """Typed access to a YAML node that fills defaults into the resolved copy."""
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None, kernels: str | None = None) -> Scenario:
+    """Read, validate and build a scenario file; ``overrides`` maps key paths to values.
 
-    def __init__(self, file: str) -> None:
-        self.file = file
-
-    def fail(self, path: str, msg: str) -> None:
-        raise ScenarioError(self.file, path, msg)
-
-    def mapping(self, node: Any, path: str, known: set[str]) -> dict:
-        if not isinstance(node, dict):
-            self.fail(path, f"must be a mapping with keys {sorted(known)}, got {type(node).__name__}")
-        for k in node:
-            if k not in known:
-                self.fail(f"{path}.{k}" if path else str(k), f"unknown key; {did_you_mean(str(k), sorted(known))}")
-        return node
-
-    def get(self, node: dict, key: str, path: str, default: Any = _MISSING) -> Any:
-        if key not in node or node[key] is None:
-            if default is _MISSING:
-                self.fail(_join(path, key), "is required")
-            node[key] = copy.deepcopy(default)
-        return node[key]
-
-    def number(self, node, key, path, default=_MISSING, *, positive=False, nonneg=False) -> float:
-        v = self.get(node, key, path, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(_join(path, key), f"must be a finite number, got {v!r}")
-        if positive and v <= 0:
-            self.fail(_join(path, key), f"must be > 0, got {v!r}")
-        if nonneg and v < 0:
-            self.fail(_join(path, key), f"must be >= 0, got {v!r}")
-        return float(v)
-
-    def vector(self, node, key, path, length=None, default=_MISSING, *, nonneg=False, what="") -> np.ndarray:
-        v = self.get(node, key, path, default)
-        p = _join(path, key)
-        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            self.fail(p, f"must be a list of numbers, got {v!r}")
-        if length is not None and len(v) != length:
-            self.fail(p, f"has {len(v)} values, expected {length}{what}")
-        arr = np.array(v, dtype=float)
-        if not np.all(np.isfinite(arr)):
-            self.fail(p, "values must be finite")
-        if nonneg and np.any(arr < 0):
-            self.fail(p, f"values must be >= 0, got {v}")
-        return arr
-
-    def gains(self, node, key, path, dim, default=_MISSING, what="") -> np.ndarray:
-        """A scalar (same for every coordinate) or one value per coordinate, >= 0."""
-        v = self.get(node, key, path, default)
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            if v < 0 or not math.isfinite(v):
-                self.fail(_join(path, key), f"must be >= 0, got {v!r}")
-            return np.full(dim, float(v))
-        return self.vector(node, key, path, dim, nonneg=True, what=what)
-
-    def choice(self, node, key, path, choices, default=_MISSING) -> str:
-        v = self.get(node, key, path, default)
-        if v not in choices:
-            self.fail(_join(path, key), f"{v!r} is not valid; {did_you_mean(str(v), list(choices))}")
-        return str(v)
-
-    def boolean(self, node, key, path, default=_MISSING) -> bool:
-        v = self.get(node, key, path, default)
-        if not isinstance(v, bool):
-            self.fail(_join(path, key), f"must be true or false, got {v!r}")
-        return v
-
-    def string(self, node, key, path, default=_MISSING) -> str:
-        v = self.get(node, key, path, default)
-        if not isinstance(v, str) or not v:
-            self.fail(_join(path, key), f"must be a non-empty string, got {v!r}")
-        return v
-
-
-def _join(path: str, key: str | int) -> str:
-    if isinstance(key, int):
-        return f"{path}[{key}]"
-    return f"{path}.{key}" if path else key
-
-
-def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
-    """Read, validate and build a scenario file; ``overrides`` maps key paths to values."""
+    ``kernels``: "compiled" | "numpy" for its tasks and runs (None: ``NSCLI_KERNELS``, default compiled).
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -217,7 +117,7 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
         raise ScenarioError(str(path), "", f"not valid YAML: {where}{getattr(exc, 'problem', exc)}") from exc
     for key, value in (overrides or {}).items():
         raw = set_key(raw, key, value, str(path))
-    return load_dict(raw, str(path), base=path.parent)
+    return load_dict(raw, str(path), base=path.parent, kernels=kernels)
 
 
 def set_key(raw: Any, key: str, value: Any, file: str = "<overrides>") -> Any:
@@ -274,9 +174,10 @@ def _list_index(node: list, part: str, file: str, path: str) -> int:
     raise ScenarioError(file, path, f"no item named {part!r}; {did_you_mean(part, [str(n) for n in names])}")
 
 
-def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
-    """Validate a scenario given as a dict (``file`` names it in errors)."""
-    rd = _Reader(file)
+def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None = None) -> Scenario:
+    """Validate a scenario given as a dict (``file`` names it in errors); ``kernels`` as load_scenario."""
+    mode = kernels_mode(kernels)
+    rd = Reader(file)
     raw = copy.deepcopy(raw)
     top = rd.mapping(raw, "", TOP_KEYS)
     schema = rd.get(top, "schema", "")
@@ -306,23 +207,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
         rd.boolean(snode, "torque_limits", "sim", True),
     )
 
-    pnode = rd.mapping(rd.get(top, "projector", "", {}), "projector",
-                       {"method", "weighting", "shape", "epsilon", "damping", "singular"})
-    method = rd.choice(pnode, "method", "projector", list(METHODS), "continuous")
-    shape = rd.choice(pnode, "shape", "projector", list(act_mod.SHAPES), "cubic")
-    sing = rd.mapping(rd.get(pnode, "singular", "projector", {}), "projector.singular", {"start", "full"})
-    s0 = rd.number(sing, "start", "projector.singular", 0.0, nonneg=True)
-    s1 = rd.number(sing, "full", "projector.singular", 0.01, positive=True)
-    if s1 <= s0:
-        rd.fail("projector.singular.full", f"must be greater than start ({s0})")
-    proj = ProjectorSpec(
-        method,
-        rd.choice(pnode, "weighting", "projector", ["dynamic", "identity"], "dynamic"),
-        shape,
-        rd.number(pnode, "epsilon", "projector", 1e-4, positive=True),
-        rd.number(pnode, "damping", "projector", 0.05, positive=True),
-        Activation(s0, s1, shape),
-    )
+    proj = _projector(rd, top)
 
     cnode = rd.mapping(rd.get(top, "controller", "", {}), "controller", {"coriolis_compensation", "gravity_compensation"})
     controller = ControllerSpec(
@@ -336,7 +221,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
     )
 
     world = _world(rd, top, base)
-    tasks = _tasks(rd, top, robot, shape, world)
+    tasks = _tasks(rd, top, robot, proj.shape, world, mode)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
     levels = _levels(rd, top["tasks"])
@@ -346,10 +231,55 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
     if schedule is not None and controller.coriolis_compensation:
         rd.fail("controller.coriolis_compensation", "cannot be combined with a `schedule` (2013 assumes a fixed hierarchy)")
     return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
-                    levels)
+                    levels, mode)
 
 
-def _levels(rd: _Reader, items: list) -> list[int]:
+def kernels_mode(kernels: str | None) -> str:
+    """The kernel mode a scenario is loaded in: ``kernels``, else NSCLI_KERNELS (the CLI's default)."""
+    if kernels is None:
+        return _kernels.mode()
+    if kernels not in _kernels.MODES:
+        raise NscliError(f"kernels={kernels!r} is not a kernel mode; valid: {', '.join(_kernels.MODES)}")
+    return kernels
+
+
+def _projector(rd: Reader, top: dict) -> ProjectorSpec:
+    """The ``projector:`` section: shared keys, then every method's own keys (each method checks
+    and resolves its keys, whichever is chosen: ``compare`` runs them all on one file)."""
+    methods = registry.methods()
+    known = set(PROJECTOR_KEYS)
+    for e in methods.values():
+        known |= e.cls.keys
+    pnode = rd.mapping(rd.get(top, "projector", "", {}), "projector", known)
+    if "method" in pnode and pnode["method"] not in methods:
+        m = pnode["method"]
+        rd.fail("projector.method", f"{m!r} is not valid; {did_you_mean(str(m), list(methods))}"
+                                    f"{registry.missing_hint(registry.METHOD_GROUP, str(m))}")
+    method = rd.choice(pnode, "method", "projector", list(methods), "continuous")
+    shape = rd.choice(pnode, "shape", "projector", list(act_mod.SHAPES), "cubic")
+    weighting = rd.choice(pnode, "weighting", "projector", ["dynamic", "identity"], "dynamic")
+    impl = None
+    for name, e in methods.items():
+        m = _guarded(rd, "projector", e, lambda e=e: e.cls.from_node(pnode, rd, "projector", shape))
+        if name == method:
+            impl = m
+    assert impl is not None
+    return ProjectorSpec(method, weighting, shape, impl)
+
+
+def _guarded(rd: Reader, path: str, entry: registry.Entry, build):
+    """build() of a kind or method; a plugin's unexpected exception becomes a scenario error naming it."""
+    if entry.origin == "nscli":
+        return build()
+    try:
+        return build()
+    except NscliError:
+        raise
+    except Exception as exc:
+        rd.fail(path, f"{entry.origin} failed on this node: {type(exc).__name__}: {exc}")
+
+
+def _levels(rd: Reader, items: list) -> list[int]:
     """Level of each task: `level: N` (tasks with equal N share a level), else the next one."""
     out: list[int] = []
     for i, node in enumerate(items):
@@ -365,7 +295,7 @@ def _levels(rd: _Reader, items: list) -> list[int]:
     return out
 
 
-def _schedule(rd: _Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, sim: SimSpec) -> Schedule | None:
+def _schedule(rd: Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, sim: SimSpec) -> Schedule | None:
     items = rd.get(top, "schedule", "", [])
     if not isinstance(items, list):
         rd.fail("schedule", "must be a list of events")
@@ -443,13 +373,13 @@ def _schedule(rd: _Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, si
                                   "events must come in time order without overlapping")
         events.append(Event(k, kind, at, over, idx, level, changes, when))
     try:
-        sched = Schedule(events, len(tasks), proj.method == "continuous", proj.shape, tasks)
+        sched = Schedule(events, len(tasks), type(proj.impl).blends_schedule, proj.shape, tasks)
     except ScheduleError as exc:
         rd.fail(f"schedule[{exc.index}].{exc.key}", exc.message)
     return sched
 
 
-def _robot(rd: _Reader, top: dict, base: Path | None) -> RobotModel:
+def _robot(rd: Reader, top: dict, base: Path | None) -> RobotModel:
     rnode = rd.mapping(rd.get(top, "robot", ""), "robot", {"name", "urdf", "q0"})
     if ("name" in rnode) == ("urdf" in rnode):
         rd.fail("robot", "give exactly one of `name` (a robot of robots/) or `urdf` (a file)")
@@ -471,7 +401,7 @@ def _robot(rd: _Reader, top: dict, base: Path | None) -> RobotModel:
     raise AssertionError  # unreachable
 
 
-def _world(rd: _Reader, top: dict, base: Path | None) -> list[Obstacle]:
+def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
     import pinocchio as pin
 
     items = rd.get(top, "world", "", [])
@@ -506,185 +436,46 @@ def _world(rd: _Reader, top: dict, base: Path | None) -> list[Obstacle]:
             shp = geometry.Shape("mesh", mesh=str(f))
         if ("position" in node) == ("trajectory" in node):
             rd.fail(path, "give exactly one of `position` (fixed) or `trajectory` (moving, positions over time)")
-        ref = _reference(rd, node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
+        ref = rd.reference(node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
             Reference.constant(rd.vector(node, "position", path, 3))
         rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
         out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref))
     return out
 
 
-def _bodies_on(rd: _Reader, node: dict, key: str, path: str, robot: RobotModel):
-    links = rd.get(node, key, path)
-    with_bodies = sorted({b.link for b in robot.bodies})
-    if not isinstance(links, list) or not links:
-        rd.fail(f"{path}.{key}", f"must be a non-empty list of links; links with collision bodies: {with_bodies or ['<none>']}")
-    out = []
-    for j, ln in enumerate(links):
-        bs = [b for b in robot.bodies if b.link == ln]
-        if not bs:
-            rd.fail(f"{path}.{key}[{j}]", f"{ln!r} has no collision body in {robot.name}; {did_you_mean(str(ln), with_bodies or ['<none>'])}")
-        out += bs
-    return out
-
-
-def _collision(rd: _Reader, node: dict, path: str, kind: str, name: str, robot: RobotModel, shape: str,
-               world: list[Obstacle]) -> Task:
-    K = rd.number(node, "stiffness", path, nonneg=True)
-    D = rd.number(node, "damping", path, nonneg=True)
-    activation = _activation(rd, node, path, shape, kind)
-    kappa = rd.number(node, "smoothing", path, 0.001, nonneg=True)
-    bodies = _bodies_on(rd, node, "links", path, robot)
-    if kind == "collision":
-        names = [o.name for o in world]
-        wanted = rd.get(node, "obstacles", path, list(names))
-        if not isinstance(wanted, list) or not wanted:
-            rd.fail(f"{path}.obstacles", f"must be a non-empty list of world obstacle names; world has {names or ['<none>']}")
-        for j, w in enumerate(wanted):
-            if w not in names:
-                rd.fail(f"{path}.obstacles[{j}]", f"{w!r} is not in `world`; {did_you_mean(str(w), names or ['<none>'])}")
-        return Collision(name, bodies, [o for o in world if o.name in wanted], activation, K, D, kappa)
-    other = _bodies_on(rd, node, "other", path, robot)
-    pairs = [(a, b) for a in bodies for b in other
-             if a is not b and a.link != b.link and frozenset((a.link, b.link)) not in robot.disabled_pairs]
-    if not pairs:
-        rd.fail(f"{path}.other", "no body pair left to check (same links, or all pairs disabled in the SRDF)")
-    return SelfCollision(name, pairs, activation, K, D, kappa)
-
-
-def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str, world: list[Obstacle]) -> list[Task]:
+def _tasks(rd: Reader, top: dict, robot: RobotModel, shape: str, world: list[Obstacle], mode: str) -> list[Task]:
+    """Each task node built by its kind (:meth:`Task.from_node`); kinds with ``after_others``
+    (they refer to other tasks) once all the others exist."""
     items = rd.get(top, "tasks", "")
     if not isinstance(items, list) or not items:
         rd.fail("tasks", "must be a non-empty list (the first entry is the highest priority level)")
+    kinds = registry.task_kinds()
     tasks: list[Task | None] = []
     names: list[str] = []
-    deferred: list[tuple[int, dict, str, str]] = []
+    deferred: list[tuple[int, dict, str, str, registry.Entry]] = []
     for i, node in enumerate(items):
         path = f"tasks[{i}]"
         if not isinstance(node, dict):
             rd.fail(path, "must be a mapping with at least `name` and `kind`")
-        kind = rd.choice(node, "kind", path, list(KINDS))
-        rd.mapping(node, path, COMMON_TASK_KEYS | TASK_KEYS[kind])
+        if node.get("kind") is not None and node["kind"] not in kinds:
+            k = node["kind"]
+            rd.fail(f"{path}.kind", f"{k!r} is not valid; {did_you_mean(str(k), list(kinds))}"
+                                    f"{registry.missing_hint(registry.TASK_GROUP, str(k))}")
+        entry = kinds[rd.choice(node, "kind", path, list(kinds))]
+        rd.mapping(node, path, COMMON_KEYS | entry.cls.keys)
         name = rd.string(node, "name", path)
         if name in names:
             rd.fail(f"{path}.name", f"{name!r} is used by tasks[{names.index(name)}] already; names must be unique")
         names.append(name)
-        if kind == "manipulability":  # refers to another task: built once all others exist
+        if entry.cls.after_others:
             tasks.append(None)
-            deferred.append((i, node, path, name))
-        elif kind in ("collision", "self_collision"):
-            tasks.append(_collision(rd, node, path, kind, name, robot, shape, world))
-        else:
-            tasks.append(_task(rd, node, path, kind, name, robot, shape))
-    cart = {t.name: t for t in tasks if isinstance(t, CartesianTask)}
-    for i, node, path, name in deferred:
-        K = rd.number(node, "stiffness", path, nonneg=True)
-        D = rd.number(node, "damping", path, nonneg=True)
-        activation = _activation(rd, node, path, shape, "manipulability")
-        of = rd.string(node, "of", path)
-        if of not in cart:
-            rd.fail(f"{path}.of", f"{of!r} is not a Cartesian task of this scenario; {did_you_mean(of, list(cart) or ['<none>'])}")
-        tasks[i] = Manipulability(name, cart[of], activation, K, D)
+            deferred.append((i, node, path, name, entry))
+            continue
+        built = {t.name: t for t in tasks if t is not None}
+        ctx = Context(rd, path, name, robot, shape, world, built, mode)
+        tasks.append(_guarded(rd, path, entry, lambda e=entry, n=node, c=ctx: e.cls.from_node(n, c)))
+    others = {t.name: t for t in tasks if t is not None}
+    for i, node, path, name, entry in deferred:
+        ctx = Context(rd, path, name, robot, shape, world, others, mode)
+        tasks[i] = _guarded(rd, path, entry, lambda e=entry, n=node, c=ctx: e.cls.from_node(n, c))
     return [t for t in tasks if t is not None]
-
-
-def _task(rd, node, path, kind, name, robot: RobotModel, shape) -> Task:
-    n = robot.nv
-    if kind in KIND_AXES:
-        frame = rd.string(node, "frame", path)
-        if frame not in robot.frames:
-            rd.fail(f"{path}.frame", f"{frame!r} is not a frame of {robot.name}; {did_you_mean(frame, robot.user_frames())}")
-        allowed = KIND_AXES[kind]
-        axes = rd.get(node, "axes", path, list(allowed))
-        if not isinstance(axes, list) or not axes or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
-            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {axes!r}")
-        rows = sorted(AXES[a] for a in axes)
-        npos = sum(r < 3 for r in rows)
-        ref_dim = npos + (3 if any(r >= 3 for r in rows) else 0)
-        parts = [f"{npos} position value(s) for {[a for a in POSITION_AXES if a in axes]} [m]"] if npos else []
-        parts += ["roll, pitch, yaw [rad]"] if ref_dim > npos else []
-        what = " (" + " + ".join(parts) + ")"
-        ref = _reference(rd, node, path, ref_dim, what)
-        K = rd.gains(node, "stiffness", path, len(rows), what=f" (one per axis {axes})")
-        D = rd.gains(node, "damping", path, len(rows), what=f" (one per axis {axes})")
-        return CartesianTask(name, kind, robot.frame_id(frame), rows, K, D, ref)
-    if kind == "joint":
-        joints = rd.get(node, "joints", path, list(robot.joint_names))
-        if not isinstance(joints, list) or not joints:
-            rd.fail(f"{path}.joints", "must be a non-empty list of joint names")
-        for j, jn in enumerate(joints):
-            if jn not in robot.joint_names:
-                rd.fail(f"{path}.joints[{j}]", f"{jn!r} is not a controlled joint of {robot.name}; {did_you_mean(str(jn), robot.joint_names)}")
-        idx = [robot.joint_names.index(j) for j in joints]
-        ref = _reference(rd, node, path, len(idx), f" (one per joint {joints})")
-        K = rd.gains(node, "stiffness", path, len(idx), what=f" (one per joint {joints})")
-        D = rd.gains(node, "damping", path, len(idx), what=f" (one per joint {joints})")
-        return JointTask(name, n, idx, K, D, ref)
-    K = rd.number(node, "stiffness", path, nonneg=True)
-    D = rd.number(node, "damping", path, nonneg=True)
-    activation = _activation(rd, node, path, shape, kind)
-    if kind == "joint_limit":  # the only other constraint kind built here
-        jn = rd.string(node, "joint", path)
-        if jn not in robot.joint_names:
-            rd.fail(f"{path}.joint", f"{jn!r} is not a controlled joint of {robot.name}; {did_you_mean(jn, robot.joint_names)}")
-        return JointLimit(name, n, robot.joint_names.index(jn), activation, K, D)
-    raise AssertionError(kind)
-
-
-def _activation(rd: _Reader, node: dict, path: str, shape: str, kind: str) -> Activation:
-    p = f"{path}.activation"
-    a = rd.mapping(rd.get(node, "activation", path), p,
-                   {"start", "full", "n_max", "direction", "shape", "torque_rate_max", "z_rate_max", "tau_sec_max"})
-    shape = rd.choice(a, "shape", p, list(act_mod.SHAPES), shape)
-    has = {k for k in ("start", "full", "n_max", "torque_rate_max") if k in a}
-    if has == {"start", "full"}:
-        s, f = rd.number(a, "start", p), rd.number(a, "full", p)
-        if s == f:
-            rd.fail(f"{p}.full", "must differ from start")
-        if "direction" in a:
-            d = rd.choice(a, "direction", p, ["increasing", "decreasing"])
-            if (d == "increasing") != (f > s):
-                rd.fail(f"{p}.direction", f"{d!r} contradicts start={s} and full={f}")
-        return Activation(s, f, shape)
-    one = has & {"start", "full"}
-    rate = has & {"n_max", "torque_rate_max"}
-    if len(one) != 1 or len(rate) != 1:
-        rd.fail(p, "give {start, full}, or one of start/full with n_max (N'_max), or one of start/full with "
-                   "torque_rate_max, z_rate_max and tau_sec_max (2012 eq. (20))")
-    default_dir = "decreasing" if kind in ("manipulability", "collision", "self_collision") else _MISSING
-    direction = rd.choice(a, "direction", p, ["increasing", "decreasing"], default_dir)
-    if "n_max" in rate:
-        n_max = rd.number(a, "n_max", p, positive=True)
-    else:
-        n_max = act_mod.n_max_from_budget(
-            rd.number(a, "torque_rate_max", p, positive=True),
-            rd.number(a, "z_rate_max", p, positive=True),
-            rd.number(a, "tau_sec_max", p, positive=True),
-        )
-    end = rd.number(a, next(iter(one)), p)
-    return act_mod.from_n_max(
-        start=end if "start" in one else None, full=end if "full" in one else None,
-        n_max=n_max, increasing=direction == "increasing", shape=shape,
-    )
-
-
-def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str) -> Reference:
-    if ("target" in node) == ("trajectory" in node):
-        rd.fail(path, "give exactly one of `target` (constant) or `trajectory`")
-    if "target" in node:
-        return Reference.constant(rd.vector(node, "target", path, dim, what=what))
-    p = f"{path}.trajectory"
-    tr = rd.mapping(node["trajectory"], p, {"kind", "waypoints"})
-    kind = rd.choice(tr, "kind", p, ["linear", "min_jerk"], "min_jerk")
-    wps = rd.get(tr, "waypoints", p)
-    if not isinstance(wps, list) or len(wps) < 2:
-        rd.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")
-    times, values = [], []
-    for k, wp in enumerate(wps):
-        wpath = f"{p}.waypoints[{k}]"
-        rd.mapping(wp, wpath, {"t", "value"})
-        t = rd.number(wp, "t", wpath, nonneg=True)
-        if times and t <= times[-1]:
-            rd.fail(f"{wpath}.t", f"times must increase strictly ({t} after {times[-1]})")
-        times.append(t)
-        values.append(rd.vector(wp, "value", wpath, dim, what=what))
-    return Reference(kind, tuple(times), np.array(values))

@@ -3,7 +3,11 @@
 :class:`State` owns the Pinocchio data of a run. ``update(t, q, v)`` computes, once per
 step, everything downstream code reads: frame placements and Jacobians, the inertia
 matrix M and its Cholesky factor, gravity torques, and (when asked) the Coriolis matrix.
-Tasks and projectors accept only a State, so nothing recomputes kinematics on its own.
+Tasks and methods accept only a State, so nothing recomputes kinematics on its own.
+
+A State is also the evaluation context of the tasks: it holds each task's per-run data
+(:meth:`State.task_data`, made by ``Task.create_data``), the way a Pinocchio ``Data``
+belongs to one ``Model``. Its ``kernels`` mode (compiled | numpy) is a parameter.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from . import kernels
+from .kernels import check_mode
 from .kernels.step import cholesky_inverse
 from .robot import RobotModel
 
@@ -36,9 +40,12 @@ class State:
         Linv: inverse of L, (n, n); the dynamically consistent metric is ``J Linv^T``.
         g: gravity torques g(q), (n,).
         C: Coriolis/centrifugal matrix with Mdot - 2C skew (only if ``need_coriolis``).
+        h: nonlinear effects C(q, q') q' + g(q), (n,) (computed on first read per step).
+        kernels: "compiled" or "numpy" (Cholesky here; the tasks' data follow their own mode).
     """
 
-    def __init__(self, robot: RobotModel, gravity: np.ndarray, need_coriolis: bool = False) -> None:
+    def __init__(self, robot: RobotModel, gravity: np.ndarray, need_coriolis: bool = False, *,
+                 kernels: str = "compiled") -> None:
         self.robot = robot
         self.model = robot.model.copy()
         self.model.gravity.linear = np.asarray(gravity, dtype=float)
@@ -50,7 +57,10 @@ class State:
         self.v = np.zeros(self.n)
         self._jac: dict[int, np.ndarray] = {}
         self._full_M: bool | None = None
-        self._compiled = kernels.compiled()
+        self.kernels = check_mode(kernels)
+        self._compiled = self.kernels == "compiled"
+        self._task_data: dict = {}  # task -> its data for this State (Task.create_data)
+        self._h: np.ndarray | None = None
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, kinematics_only: bool = False) -> None:
         """Recompute everything at (t, q, v); ``kinematics_only``: Jacobians and M only."""
@@ -65,6 +75,7 @@ class State:
             self._full_M = bool(np.array_equal(M, M.T))
         self.M = M if self._full_M else np.triu(M) + np.triu(M, 1).T
         self._jac.clear()
+        self._h = None
         if kinematics_only:
             return
         self.g = pin.computeGeneralizedGravity(m, d, q).copy()
@@ -77,6 +88,20 @@ class State:
             self.Linv = np.linalg.inv(self.L)
         if self.need_coriolis:
             self.C = pin.computeCoriolisMatrix(m, d, q, v).copy()
+
+    def task_data(self, task):
+        """The per-State data of ``task`` (``task.create_data(self)`` on first use)."""
+        d = self._task_data.get(task, self)
+        if d is self:
+            d = self._task_data[task] = task.create_data(self)
+        return d
+
+    @property
+    def h(self) -> np.ndarray:
+        """Nonlinear effects C(q, q') q' + g(q) [Nm] (Pinocchio's nonLinearEffects, once per step)."""
+        if self._h is None:
+            self._h = pin.nonLinearEffects(self.model, self.data, self.q, self.v).copy()
+        return self._h
 
     # --- kinematics -------------------------------------------------------------------
     def frame_jacobian(self, fid: int) -> np.ndarray:

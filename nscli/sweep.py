@@ -58,7 +58,8 @@ import yaml
 from . import results
 from .errors import NscliError, did_you_mean
 from .metrics import flatten
-from .projectors import METHODS
+from .registry import methods as _methods
+from .registry import shipped_methods
 from .scenario import get_key
 
 SWEEP_SCHEMA = 1  # the `sweep:` version of sweep files
@@ -232,7 +233,7 @@ class SweepDesign:
     name: str
     scenarios: tuple[Path, ...]
     grid: tuple[Axis, ...] = ()
-    methods: tuple[str, ...] = tuple(METHODS)
+    methods: tuple[str, ...] = field(default_factory=lambda: tuple(shipped_methods()))
     seeds: tuple[int, ...] = (0,)
     base_seed: int = 0
     variations: tuple[Variation, ...] = ()
@@ -246,9 +247,9 @@ class SweepDesign:
         where = self.source or "sweep"
         if not self.scenarios:
             raise SweepError(where, "scenarios", "give at least one scenario file")
-        bad = [m for m in self.methods if m not in METHODS]
+        bad = [m for m in self.methods if m not in _methods()]
         if bad or not self.methods:
-            raise SweepError(where, "methods", f"{bad or self.methods!r}: {did_you_mean(str(bad[0]) if bad else '', METHODS)}")
+            raise SweepError(where, "methods", f"{bad or self.methods!r}: {did_you_mean(str(bad[0]) if bad else '', _methods())}")
         keys = [a.key for a in self.grid]
         for a in self.grid:
             if a.key == "projector.method":
@@ -397,7 +398,7 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
         seeds = list(range(seeds))
     if not isinstance(seeds, list) or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
         raise SweepError(where, "seeds", f"must be a count >= 1 or a list of integers, got {raw.get('seeds')!r}")
-    methods = raw.get("methods", list(METHODS))
+    methods = raw.get("methods", shipped_methods())
     if isinstance(methods, str):
         methods = [m.strip() for m in methods.split(",")]
     figs = raw.get("figures") or {}

@@ -21,9 +21,12 @@ def run(name: str, **overrides):
 
 
 def twins(make):
-    """(compiled, reference) results of make() built under each kernel mode (NSCLI_KERNELS)."""
-    with using("compiled"):
-        c = make()
-    with using("numpy"):
-        r = make()
-    return c, r
+    """(compiled, numpy) results of make(mode) for each kernel mode; a make() without a
+    parameter is built with that mode as the default (NSCLI_KERNELS, as load_scenario reads it)."""
+    import inspect
+
+    out = []
+    for mode in ("compiled", "numpy"):
+        with using(mode):
+            out.append(make(mode) if inspect.signature(make).parameters else make())
+    return tuple(out)

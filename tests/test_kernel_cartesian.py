@@ -180,7 +180,7 @@ def compare(tc, tr, st, worst) -> None:
 def test_evaluate_compiled_matches_reference(name):
     sc, sr = twins(SCENARIOS[name])
     tc, tr = cartesian(sc), cartesian(sr)
-    assert all(t._compiled for t in tc) and not any(t._compiled for t in tr)
+    assert all(t.compiled for t in tc) and not any(t.compiled for t in tr)
     st = State(sc.robot, np.array(sc.sim.gravity))
     n = len(sc.q0)
     rng = np.random.default_rng(len(name))
@@ -245,7 +245,7 @@ def test_orientation_jacobian_vs_finite_differences(mode):
     with using(mode):
         sc = moving_rpy()
     tasks = cartesian(sc)
-    assert all(t._compiled == (mode == "compiled") for t in tasks)
+    assert all(t.compiled == (mode == "compiled") for t in tasks)
     st = State(sc.robot, np.zeros(3))
     rng = np.random.default_rng(4)
     for trial in range(3):
@@ -291,7 +291,8 @@ def test_error_rate_of_moving_references(mode):
 
 
 def test_copies_hold_no_views():
-    """A copied or unpickled task reads its own State's placements (the views are not copied)."""
+    """A task holds only parameters: its views of data.oMf and R_d buffers are per State
+    (State.task_data), so a copied or unpickled task evaluates on any State."""
     import copy
     import pickle
 
@@ -300,9 +301,10 @@ def test_copies_hold_no_views():
     st = State(sc.robot, np.array(sc.sim.gravity))
     st.update(1.0, sc.q0, np.ones(7))
     tc.evaluate(st)
-    assert tc._views
+    assert st.task_data(tc).views is not None  # views of this State's data.oMf
+    assert not any(isinstance(v, dict) and v for v in vars(tc).values())  # no per-run caches in the task
     for c in (copy.deepcopy(tc), copy.copy(tc), pickle.loads(pickle.dumps(tc))):
-        assert not c._views and c._rdbuf is not tc._rdbuf
         other = State(sc.robot, np.array(sc.sim.gravity))
         other.update(1.2, sc.q0 + 0.3, np.ones(7))
         assert rel(c.evaluate(other).F, tr.evaluate(other).F) < 1e-10
+        assert other.task_data(c).rdbuf is not st.task_data(tc).rdbuf

@@ -56,8 +56,8 @@ def assert_agree(ec, er, what=""):
 
 def not_ok(task, state) -> int:
     """How many pairs the kernel hands to python-fcl at this state."""
-    P = task._plan
-    W, Ob = P.placements(state), P.obstacle_rows(state.t)
+    P, B = task._plan, state.task_data(task).plan  # the static tables, this State's buffers
+    W, Ob = B.placements(state), B.obstacle_rows(state.t)
     return int((~kd.pair_hits(W, Ob, P.ei, P.ef, P.pairs)[4]).sum())
 
 
@@ -153,8 +153,8 @@ def test_placements_view_follows_the_state(panda, monkeypatch):
     tc = scc.tasks[0]
     st = State(scc.robot, np.array(scc.sim.gravity))
     st.update(0.0, scc.q0, np.zeros(scc.robot.nv))
-    W = tc._plan.placements(st)
-    assert tc._plan._view
+    W = st.task_data(tc).plan.placements(st)
+    assert st.task_data(tc).plan._view
     st.update(0.0, scc.q0 + 0.3, np.zeros(scc.robot.nv))
     for j in range(st.model.njoints):
         assert np.array_equal(W[j, :9], st.data.oMi[j].rotation.ravel(order="F"))
@@ -166,7 +166,7 @@ def test_placements_view_follows_the_state(panda, monkeypatch):
     st2 = State(scc.robot, np.array(scc.sim.gravity))
     st2.update(0.0, scc.q0 + 0.3, np.zeros(scc.robot.nv))
     e_copy = tc.evaluate(st2)
-    assert not tc._plan._view
+    assert not st2.task_data(tc).plan._view
     assert e_copy.z == e_view.z and np.array_equal(e_copy.J, e_view.J)
 
 
@@ -235,7 +235,7 @@ def test_crafted_collision(panda, case, kappa):
     bodies, obstacles = CASES[case]
     st = State(scc.robot, np.array(scc.sim.gravity))
     st.update(0.0, scc.q0, np.zeros(scc.robot.nv))
-    tc, tr = twins(lambda: Collision("c", bodies, obstacles, ACT, 1.0, 1.0, kappa))
+    tc, tr = twins(lambda mode: Collision("c", bodies, obstacles, ACT, 1.0, 1.0, kappa, kernels=mode))
     ec, er = tc.evaluate(st), tr.evaluate(st)
     assert_agree(ec, er, case)
     if "inside" in case or "crossing" in case or "penetrating" in case:
@@ -265,7 +265,7 @@ def test_crafted_self_collision(panda, case, kappa):
     scc, _ = panda
     st = State(scc.robot, np.array(scc.sim.gravity))
     st.update(0.0, scc.q0, np.zeros(scc.robot.nv))
-    tc, tr = twins(lambda: SelfCollision("s", SELF_CASES[case], ACT, 1.0, 1.0, kappa))
+    tc, tr = twins(lambda mode: SelfCollision("s", SELF_CASES[case], ACT, 1.0, 1.0, kappa, kernels=mode))
     assert tc._plan.fallback == ("box-box" in case)
     assert_agree(tc.evaluate(st), tr.evaluate(st), case)
 

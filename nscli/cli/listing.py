@@ -7,10 +7,9 @@ from pathlib import Path
 import click
 import yaml
 
+from .. import registry
 from ..errors import NscliError
-from ..projectors import METHODS
 from ..robot import RobotModel, available_robots, load_robot_spec
-from ..tasks import KINDS
 
 
 @click.command("list")
@@ -18,19 +17,23 @@ from ..tasks import KINDS
 @click.option("--dir", "folder", type=click.Path(file_okay=False, path_type=Path), default=Path("scenarios"),
               show_default=True, help="Folder of scenario files (for `list scenarios`).")
 def list_cmd(what: str, folder: Path) -> None:
-    """List robots (with joints and frames), scenarios, projector methods or task kinds.
+    """List robots (with joints and frames), scenarios, methods or task kinds (plugins included).
 
     \b
     Example:
       nscli list robots
       nscli list scenarios --dir scenarios
     """
-    if what == "methods":
-        for k, v in METHODS.items():
-            click.echo(f"{k:15s} {v}")
-    elif what == "tasks":
-        for k, v in KINDS.items():
-            click.echo(f"{k:22s} {v}")
+    if what in ("methods", "tasks"):
+        table = registry.methods() if what == "methods" else registry.task_kinds()
+        group = registry.METHOD_GROUP if what == "methods" else registry.TASK_GROUP
+        width = 15 if what == "methods" else 22
+        for k, e in table.items():
+            where = "" if e.origin == "nscli" else f"  [{e.origin}]"
+            click.echo(f"{k:{width}s} {e.description}{where}")
+        for p in registry.problems():
+            if p.group == group:
+                click.echo(f"left out: {p.origin}: {p.message}")
     elif what == "robots":
         for name, path in available_robots().items():
             try:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from ..projectors import METHODS
+from .. import registry
 
 DEFAULT_OUT = Path("results") / "runs"
 
@@ -15,15 +15,25 @@ out_option = click.option("--out", "out", type=click.Path(file_okay=False, path_
                           show_default=True, help="Root folder of the results: OUT/<scenario>/<method>/.")
 duration_option = click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
                                help="Override sim.duration [s].")
-method_option = click.option("--method", type=click.Choice(list(METHODS)), default=None,
-                             help="Override projector.method.")
+def _one_method(ctx, param, value: str | None):
+    if value is not None and value not in registry.methods():
+        raise click.BadParameter(f"{value!r}: choose from {', '.join(registry.methods())}"
+                                 f"{registry.missing_hint(registry.METHOD_GROUP, value)}")
+    return value
+
+
+method_option = click.option("--method", default=None, callback=_one_method, metavar="METHOD",
+                             help="Override projector.method (`nscli list methods`, plugins included).")
 
 
 def parse_methods(ctx, param, value: str | None):
+    """A comma-separated list of methods (default: the shipped ones)."""
     if value is None:
-        return list(METHODS)
+        return registry.shipped_methods()
     methods = [m.strip() for m in value.split(",") if m.strip()]
-    bad = [m for m in methods if m not in METHODS]
+    known = registry.methods()
+    bad = [m for m in methods if m not in known]
     if bad or not methods:
-        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose from {', '.join(METHODS)}")
+        hint = registry.missing_hint(registry.METHOD_GROUP, bad[0]) if bad else ""
+        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose from {', '.join(known)}{hint}")
     return methods

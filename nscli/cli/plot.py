@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
+from .. import registry
 from ..errors import NscliError
-from ..projectors import METHODS
 
 
 def expand(paths: tuple[Path, ...]) -> list[Path]:
@@ -22,7 +22,7 @@ def expand(paths: tuple[Path, ...]) -> list[Path]:
         subs = [d for d in p.iterdir() if (d / "metrics.json").is_file()]
         if not subs:
             raise NscliError(f"{p}: no metrics.json in it or in its subfolders; run `nscli run` or `nscli compare` first")
-        order = list(METHODS)
+        order = list(registry.methods())
         subs.sort(key=lambda d: (order.index(d.name) if d.name in order else len(order), d.name))
         out += subs
     seen: list[Path] = []

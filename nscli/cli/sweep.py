@@ -15,8 +15,8 @@ import click
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from .. import registry
 from .. import sweep as sw
-from ..projectors import METHODS
 from . import progress, report
 from .run import EXIT_DIVERGED
 
@@ -32,9 +32,9 @@ def _methods(ctx, param, value: str | None):
     if value is None:
         return None
     methods = [m.strip() for m in value.split(",") if m.strip()]
-    bad = [m for m in methods if m not in METHODS]
+    bad = [m for m in methods if m not in registry.methods()]
     if bad or not methods:
-        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose from {', '.join(METHODS)}")
+        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose from {', '.join(registry.methods())}")
     return methods
 
 

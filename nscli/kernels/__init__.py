@@ -6,11 +6,14 @@ the kernels do the same arithmetic without numpy's per-call overhead, which on 7
 matrices is most of the cost (``nscli bench``). They are compiled once per machine and
 cached beside the source (numba ``cache=True``).
 
-Which one a run uses is read from the environment when its objects are built (tasks when
-the scenario is loaded, the state and hierarchy when the run starts):
+Which one a run uses is a parameter (``kernels="compiled" | "numpy"``) of the objects that
+evaluate: tasks, :class:`~nscli.state.State` and the method's resolver. A scenario is
+loaded in one mode (``load_scenario(..., kernels=)``; its default is the environment,
+``NSCLI_KERNELS``, read once there) and its run takes every object's mode from the
+scenario, so a run never mixes the two:
 
-- ``NSCLI_KERNELS=compiled`` (default): the kernels;
-- ``NSCLI_KERNELS=numpy``: the reference numpy code (slow, the definition).
+- ``compiled`` (default): the kernels;
+- ``numpy``: the numpy code beside each call (slow, the definition).
 
 Each kernel module is self-contained: its kernels call only kernels of the same file.
 numba's cache recognizes a change only in the file of the function it caches, not in
@@ -38,12 +41,19 @@ MODES = ("compiled", "numpy")
 
 
 def mode() -> str:
-    """The kernel mode of runs built from now on (environment ``NSCLI_KERNELS``)."""
+    """The default kernel mode of scenarios loaded from now on (environment ``NSCLI_KERNELS``)."""
     value = os.environ.get("NSCLI_KERNELS", "compiled").strip().lower() or "compiled"
     if value not in MODES:
         from ..errors import NscliError
 
         raise NscliError(f"NSCLI_KERNELS={value!r} is not a kernel mode; valid: {', '.join(MODES)}")
+    return value
+
+
+def check_mode(value: str) -> str:
+    """``value`` if it is a kernel mode (ValueError otherwise): for objects given a mode."""
+    if value not in MODES:
+        raise ValueError(f"kernels={value!r} is not a kernel mode; valid: {', '.join(MODES)}")
     return value
 
 
@@ -53,7 +63,7 @@ def compiled() -> bool:
 
 @contextlib.contextmanager
 def using(value: str):
-    """Build (and run) controllers with kernel mode ``value`` inside the block (``nscli bench --reference``)."""
+    """Load scenarios with default kernel mode ``value`` inside the block (``nscli bench --reference``)."""
     if value not in MODES:
         raise ValueError(value)
     old = os.environ.get("NSCLI_KERNELS")
@@ -88,4 +98,4 @@ def njit(fn):
     return numba.njit(**OPTIONS)(fn)
 
 
-__all__ = ["MODES", "OPTIONS", "cache_is_warm", "compiled", "mode", "njit", "using"]
+__all__ = ["MODES", "OPTIONS", "cache_is_warm", "check_mode", "compiled", "mode", "njit", "using"]

@@ -1,15 +1,12 @@
-"""Projector methods, one module each."""
+"""Methods, one module each (found by :mod:`nscli.registry`): the interface in
+:mod:`~nscli.projectors.base`, the activation-rule hierarchy in
+:mod:`~nscli.projectors.hierarchy`, and the shipped rules."""
 
-from .base import Projector
+from .base import DIAGNOSTICS, LevelsOut, Method, Problem, Resolver
 from .continuous import Continuous
 from .discontinuous import Discontinuous
 from .dls import DampedLeastSquares
+from .hierarchy import ActivationRule, Hierarchy, Projector
 
-#: method name -> one-line description (``nscli list methods``)
-METHODS = {
-    "continuous": "shaped activations, N = I - V A_des V^T (Dietrich 2012, eq. (18)-(23))",
-    "discontinuous": "classical projector, singular values < epsilon cancelled (2012, eq. (12))",
-    "dls": "damped least squares inverse, J^T (J J^T + lambda I)^-1 (2012, eq. (7))",
-}
-
-__all__ = ["METHODS", "Continuous", "DampedLeastSquares", "Discontinuous", "Projector"]
+__all__ = ["DIAGNOSTICS", "ActivationRule", "Continuous", "DampedLeastSquares", "Discontinuous", "Hierarchy",
+           "LevelsOut", "Method", "Problem", "Projector", "Resolver"]

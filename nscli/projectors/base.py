@@ -1,50 +1,123 @@
-"""Projector methods: how strongly each direction of a level is locked for lower levels.
+"""The method interface: what the control loop needs from a method, whatever its algebra.
 
-All methods share one algebra (:mod:`nscli.hierarchy`): every level's restricted
-Jacobian is decomposed into singular directions, and each direction k gets an
-activation a_k in [0, 1] (the diagonal of A in N = I - V A V^T, 2012 eq. (10), (21)).
-The methods differ only in the rule for a_k:
+A *method* (``projector.method`` of a scenario, ``--method``) turns the task evaluations
+of one control step into the torque of each level. The loop (:mod:`nscli.runner`) knows
+only this interface:
 
-- ``discontinuous``: a_k = 1 if sigma_k >= epsilon else 0 (2012 eq. (12)); a constraint
-  enters the hierarchy (a = 1) as soon as its potential is active.
-- ``dls``: a_k = sigma_k^2 / (sigma_k^2 + lambda), the damped inverse
-  J* = J^T (J J^T + lambda I)^-1 of 2012 eq. (7) written as N = I - J^T J*^T;
-  constraints switched as in ``discontinuous``.
-- ``continuous``: a_k = a_sigma(sigma_k) * a_z(z), both shaped (2012 eq. (18)-(19), or
-  linear): a_z(z) = 1 - N_des(z) for a unilateral constraint (eq. (15), (22)), a_sigma
-  for the singular directions of any level (Sec. III-E, A_des(sigma)).
+1. :class:`Method` - the method's parameters, parsed and validated from the scenario's
+   ``projector:`` node by :meth:`Method.from_node` (its own keys, key-path errors); its
+   ``name`` and ``description`` (``nscli list methods``).
+2. :meth:`Method.resolver` - called once per run with the :class:`Problem` (tasks,
+   levels, weighting, kernel mode, robot, dt, schedule); returns a :class:`Resolver`,
+   which holds whatever the method keeps between steps.
+3. :meth:`Resolver.solve` - called every step with the :class:`~nscli.state.State`
+   (q, q', M, L, L^-1, g, h = C q' + g, Jacobians) and one
+   :class:`~nscli.tasks.base.TaskEval` per task (J, F, x - x_d, V, z, z'), and the
+   stack of the step (task index, presence) under a schedule; writes the
+   :class:`LevelsOut` of the step.
+
+The shipped methods are *activation rules* inside one resolver, the multi-level
+hierarchy of :mod:`nscli.projectors.hierarchy` (2012/2013); a method may instead be a
+whole resolver of its own (a QP hierarchy, a user's controller). ``diagnostics`` says
+which of the per-level diagnostics it computes; the others are recorded as nan and the
+metrics derived from them are null ("not defined for this method"), never 0.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from ..tasks.base import Task, TaskEval
+if TYPE_CHECKING:
+    from ..reader import Reader
+    from ..robot import RobotModel
+    from ..schedule import Schedule
+    from ..state import State
+    from ..tasks.base import Task, TaskEval
+
+#: the per-level diagnostics of LevelsOut besides the torques
+DIAGNOSTICS = frozenset({"gate", "act_min", "leak_acc", "leak_force"})
 
 
-class Projector(ABC):
-    """A rule for the activations a_k of a level's singular directions."""
+class LevelsOut(NamedTuple):
+    """Per-task results of one control step (arrays of length r, or (r, n)); rows of the run's series.
 
-    name: str = ""
+    A task standing twice in the stack (during a schedule's move or swap) sums its entries.
+    """
+
+    tau: np.ndarray  # (r, n) torque of each task's level, as applied [Nm]
+    tau_raw: np.ndarray  # (r, n) unprojected J_i^T F_i [Nm]
+    gate: np.ndarray  # (r,) constraint activation used, in [0, 1] (1 for regular tasks)
+    act_min: np.ndarray  # (r,) smallest activation of the level's directions, in [0, 1]
+    leak_acc: np.ndarray  # (r,) ||J_i M^-1 sum_{k>i} tau_k|| [m/s^2 or rad/s^2]: the lower levels' effect on it
+    leak_force: np.ndarray  # (r,) ||J_i^{+T} sum_{k>i} tau_k|| [N or Nm], 2012 Fig. 6
+
+
+class Problem(NamedTuple):
+    """What a method's resolver is built for: one run's structure (fixed during the run).
+
+    ``tasks[i]`` gives each task's parameters: ``is_constraint``, ``dim``, ``K`` and ``D``
+    (regular tasks: (m,) diagonal gains; constraints: scalars), ``activation`` (start, full,
+    shape) of a constraint, and ``jacobian(state)`` / ``drift(state)`` (J' q') on demand.
+    """
+
+    tasks: list[Task]
+    levels: list[int]  # level of each task, non-decreasing from 1; equal numbers share a level
+    dynamic: bool  # projector.weighting: dynamic (W = M) or identity (W = I)
+    kernels: str  # "compiled" | "numpy": the run's kernel mode
+    robot: RobotModel
+    dt: float  # [s] control step
+    schedule: Schedule | None = None  # timed/triggered events (the stack per step comes with solve)
+
+
+class Resolver(ABC):
+    """A method's per-run object: one ``solve`` per control step."""
 
     @abstractmethod
-    def gate(self, task: Task, ev: TaskEval) -> float:
-        """Activation of a unilateral constraint's direction from z (1 for regular tasks)."""
+    def solve(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None,
+              out: LevelsOut) -> LevelsOut:
+        """Write the step's torques and diagnostics into ``out`` (and return it).
+
+        ``stack``: None for the fixed hierarchy (every task once, presence 1, at its level),
+        else (task index, presence p in [0, 1]) from the highest level down under a schedule;
+        an entry's torque and the activations it takes from the levels below are scaled by p.
+        Fill ``out.tau`` and ``out.tau_raw`` always, and the diagnostics the method declares.
+        """
+
+    def summary(self) -> dict[str, Any]:
+        """Method-specific metrics of the finished run (``metrics.method``), e.g. active-set changes."""
+        return {}
+
+
+class Method(ABC):
+    """A method: its parameters (from the ``projector:`` node) and a factory of resolvers."""
+
+    #: ``projector.method`` / ``--method`` name (unique among shipped and plugin methods)
+    name: ClassVar[str] = ""
+    #: one line for ``nscli list methods``
+    description: ClassVar[str] = ""
+    #: the method's own keys of the ``projector:`` node (besides method, weighting, shape)
+    keys: ClassVar[frozenset[str]] = frozenset()
+    #: per-level diagnostics of LevelsOut it computes (others are recorded as nan: undefined)
+    diagnostics: ClassVar[frozenset[str]] = DIAGNOSTICS
+    #: schedule transitions blended over their window (True) or switched at their start (False)
+    blends_schedule: ClassVar[bool] = False
+
+    @classmethod
+    @abstractmethod
+    def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> Method:
+        """Parse and validate the method's keys of the ``projector:`` node at ``path``.
+
+        Every method parses the node (with defaults for all its keys), not only the chosen
+        one: ``compare`` runs each method on the same file, so each method's keys are
+        checked and resolved whichever is selected. ``shape``: projector.shape.
+        """
 
     @abstractmethod
-    def direction_activation(self, sigma: np.ndarray) -> np.ndarray:
-        """a_k for singular values ``sigma`` (>= 0) of a restricted Jacobian."""
-
-    @abstractmethod
-    def kernel_rule(self) -> tuple[int, tuple[float, ...]]:
-        """(code, parameters) of this rule for the compiled hierarchy (:mod:`nscli.kernels.hierarchy`)."""
+    def resolver(self, problem: Problem) -> Resolver:
+        """The per-run resolver of ``problem``."""
 
 
-def binary_gate(task: Task, ev: TaskEval) -> float:
-    """1 once a constraint's potential is active (z past ``start``), else 0."""
-    act = task.activation
-    if act is None:
-        return 1.0
-    return 1.0 if act.engaged(ev.z) else 0.0
+__all__ = ["DIAGNOSTICS", "LevelsOut", "Method", "Problem", "Resolver"]

@@ -6,6 +6,9 @@ activation of a constraint direction follows its activation variable z through t
 shaped N_des(z) (eq. (15), (18)-(19)); singular directions of every level are shaped in
 sigma, A_des(sigma) (Sec. III-E), so a Jacobian losing rank fades its direction out
 continuously instead of cancelling it at epsilon.
+
+Scenario keys (``projector:``): ``singular: {start, full}`` of A_des(sigma) (default
+{0, 0.01}), shaped by ``projector.shape``.
 """
 
 from __future__ import annotations
@@ -13,15 +16,30 @@ from __future__ import annotations
 import numpy as np
 
 from ..activation import Activation
+from ..kernels import hierarchy as kh
+from ..reader import Reader
 from ..tasks.base import Task, TaskEval
-from .base import Projector
+from .hierarchy import ActivationRule
 
 
-class Continuous(Projector):
+class Continuous(ActivationRule):
     name = "continuous"
+    description = "shaped activations, N = I - V A_des V^T (Dietrich 2012, eq. (18)-(23))"
+    keys = frozenset({"singular"})
+    blends_schedule = True
 
     def __init__(self, sigma_activation: Activation) -> None:
         self.sigma_activation = sigma_activation
+
+    @classmethod
+    def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> Continuous:
+        p = f"{path}.singular"
+        sing = rd.mapping(rd.get(node, "singular", path, {}), p, {"start", "full"})
+        s0 = rd.number(sing, "start", p, 0.0, nonneg=True)
+        s1 = rd.number(sing, "full", p, 0.01, positive=True)
+        if s1 <= s0:
+            rd.fail(f"{p}.full", f"must be greater than start ({s0})")
+        return cls(Activation(s0, s1, shape))
 
     def gate(self, task: Task, ev: TaskEval) -> float:
         act = task.activation
@@ -34,4 +52,4 @@ class Continuous(Projector):
 
     def kernel_rule(self) -> tuple[int, tuple[float, ...]]:
         act = self.sigma_activation
-        return 0, (act.start, act.width, 1.0 if act.shape == "linear" else 0.0)
+        return kh.CONTINUOUS, (act.start, act.width, 1.0 if act.shape == "linear" else 0.0)

@@ -3,20 +3,30 @@
 In singular values, J^* = V diag(sigma / (sigma^2 + lambda)) U^T, so the activation of
 direction k is a_k = sigma_k^2 / (sigma_k^2 + lambda): never exactly 1, hence the
 hierarchy is never strict (a priority leak of order lambda / sigma^2).
+
+Scenario key (``projector:``): ``damping`` lambda (default 0.05).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .base import Projector, binary_gate
+from ..kernels import hierarchy as kh
+from ..reader import Reader
+from .hierarchy import ActivationRule, binary_gate
 
 
-class DampedLeastSquares(Projector):
+class DampedLeastSquares(ActivationRule):
     name = "dls"
+    description = "damped least squares inverse, J^T (J J^T + lambda I)^-1 (2012, eq. (7))"
+    keys = frozenset({"damping"})
 
     def __init__(self, damping: float = 0.05) -> None:
         self.damping = float(damping)
+
+    @classmethod
+    def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> DampedLeastSquares:
+        return cls(rd.number(node, "damping", path, 0.05, positive=True))
 
     gate = staticmethod(binary_gate)
 
@@ -25,4 +35,4 @@ class DampedLeastSquares(Projector):
         return s2 / (s2 + self.damping)
 
     def kernel_rule(self) -> tuple[int, tuple[float, ...]]:
-        return 2, (self.damping,)
+        return kh.DLS, (self.damping,)

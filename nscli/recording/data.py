@@ -19,16 +19,6 @@ from ..activation import Activation
 from ..errors import NscliError
 from ..metrics import flatten  # noqa: F401 - re-exported for plots and recordings
 
-#: units of a level's coordinates x_i (error), of its force F_i and of its leak [x_i / s^2]
-KIND_UNITS: dict[str, tuple[str, str]] = {
-    "cartesian_position": ("m", "N"),
-    "cartesian_orientation": ("rad", "Nm"),
-    "cartesian_pose": ("m | rad", "N | Nm"),
-    "collision": ("m", "N"),
-    "self_collision": ("m", "N"),
-    "manipulability": ("-", "-"),
-}
-
 
 @dataclass(frozen=True)
 class Level:
@@ -211,19 +201,11 @@ def joint_units(robot) -> list[str]:
 
 
 def levels_of(sc) -> list[Level]:
-    units = joint_units(sc.robot)
+    """The levels of ``sc`` with the units their kinds declare (Task.units: of x or z, of F)."""
     out = []
     for i, task in enumerate(sc.tasks):
         kind = getattr(task, "kind", "") or type(task).__name__
-        if kind in KIND_UNITS:
-            unit, force = KIND_UNITS[kind]
-        elif kind in ("joint", "joint_limit"):
-            idx = [task.j] if hasattr(task, "j") else list(getattr(task, "idx", range(len(units))))
-            us = sorted({units[k] for k in idx})
-            unit = " | ".join(us)
-            force = " | ".join(sorted({"N" if u == "m" else "Nm" for u in us}, reverse=True))
-        else:
-            unit, force = "", ""
+        unit, force = task.units(sc.robot)
         out.append(Level(i, task.name, kind, task.is_constraint, task.activation, unit, force))
     return out
 

@@ -15,7 +15,10 @@ reference and the frame's placement and Jacobian is one call of
 :func:`nscli.kernels.rotation.cartesian_eval` (log3 and Jlog3 as Pinocchio computes them,
 rows, the omega_d term and the force); R_d = rpy(x_d) and, for a moving rpy reference,
 rpy(x_d + h x'_d) are still Pinocchio's rpyToMatrix, converted here only when they change.
-The numpy/Pinocchio code below (NSCLI_KERNELS=numpy) is the reference definition.
+The numpy/Pinocchio code below (``kernels="numpy"``) is the definition.
+
+Three kinds share this algebra: ``cartesian_position`` (axes x y z [m]),
+``cartesian_orientation`` (rx ry rz [rad]) and ``cartesian_pose`` (both).
 """
 
 from __future__ import annotations
@@ -23,9 +26,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..errors import did_you_mean
 from ..kernels.rotation import cartesian_eval, cartesian_jacobian
 from ..state import State
-from .base import Compliance, TaskEval
+from .base import Compliance, Context, TaskEval
 
 AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
 _H = 1e-6  # step of the omega_d finite difference of a moving rpy reference
@@ -38,6 +42,22 @@ def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
     return pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2]))
 
 
+class _Data:
+    """Per-State buffers of a Cartesian task: R_d of the reference and views of ``data.oMf``."""
+
+    def __init__(self, state: State, frame_id: int) -> None:
+        self.rd_key: tuple | None = None
+        self.rd = np.eye(3)
+        # compiled path: [rpy_d; R_d; R_dh] converted in _convert (rpy_d nan: none yet)
+        self.rdbuf = np.full((7, 3), np.nan)
+        # Pinocchio hands out views of data.oMf: held if they are views (checked once: the same
+        # memory on a second read), current after every State.update; else read anew each time
+        M = state.data.oMf[frame_id]
+        R, p = M.rotation, M.translation
+        again = state.data.oMf[frame_id]
+        self.views = (R, p) if _same_memory(R, again.rotation) and _same_memory(p, again.translation) else None
+
+
 class CartesianTask(Compliance):
     """Position and/or orientation compliance of one frame (2013, eq. (20)-(21)).
 
@@ -45,46 +65,62 @@ class CartesianTask(Compliance):
     position part in [m] and the orientation part as roll-pitch-yaw [rad].
     """
 
-    def __init__(self, name, kind, frame_id, rows, K, D, reference) -> None:
-        super().__init__(name, len(rows), K, D, reference)
-        self.kind = kind
+    keys = frozenset({"frame", "axes", "target", "trajectory"})
+    #: the coordinates the kind's ``axes`` may choose from
+    allowed_axes: tuple[str, ...] = POSITION_AXES + ORIENTATION_AXES
+
+    def __init__(self, name, kind, frame_id, rows, K, D, reference, *, kernels: str = "compiled") -> None:
+        super().__init__(name, len(rows), K, D, reference, kernels=kernels)
+        self.kind = kind  # type: ignore[misc]  # the three kinds share the class (and this constructor)
         self.frame_id = frame_id
         self.rows = np.asarray(rows, dtype=int)
         self.lin = self.rows[self.rows < 3]
         self.ang = self.rows[self.rows >= 3] - 3
         self.has_rot = len(self.ang) > 0
-        self._rd_key: tuple | None = None
-        self._rd = np.eye(3)
-        # compiled path: [rpy_d; R_d; R_dh] converted in _convert (rpy_d nan: none yet)
-        self._rdbuf = np.full((7, 3), np.nan)
-        self._views: dict[int, tuple] = {}  # id(state.data) -> (data, R, p): views of data.oMf[frame_id]
 
-    def __getstate__(self) -> dict:
-        """Copies and pickles hold no views of another State's Data (nor share the R_d buffer)."""
-        d = self.__dict__.copy()
-        d["_views"] = {}
-        d["_rdbuf"] = self._rdbuf.copy()
-        return d
+    @classmethod
+    def from_node(cls, node: dict, ctx: Context) -> CartesianTask:
+        rd, path, robot = ctx.rd, ctx.path, ctx.robot
+        frame = rd.string(node, "frame", path)
+        if frame not in robot.frames:
+            rd.fail(f"{path}.frame", f"{frame!r} is not a frame of {robot.name}; {did_you_mean(frame, robot.user_frames())}")
+        allowed = cls.allowed_axes
+        axes = rd.get(node, "axes", path, list(allowed))
+        if not isinstance(axes, list) or not axes or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
+            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {axes!r}")
+        rows = sorted(AXES[a] for a in axes)
+        npos = sum(r < 3 for r in rows)
+        ref_dim = npos + (3 if any(r >= 3 for r in rows) else 0)
+        parts = [f"{npos} position value(s) for {[a for a in POSITION_AXES if a in axes]} [m]"] if npos else []
+        parts += ["roll, pitch, yaw [rad]"] if ref_dim > npos else []
+        what = " (" + " + ".join(parts) + ")"
+        ref = rd.reference(node, path, ref_dim, what)
+        K = rd.gains(node, "stiffness", path, len(rows), what=f" (one per axis {axes})")
+        D = rd.gains(node, "damping", path, len(rows), what=f" (one per axis {axes})")
+        return cls(ctx.name, cls.kind, robot.frame_id(frame), rows, K, D, ref, kernels=ctx.kernels)
+
+    def create_data(self, state: State) -> _Data:
+        return _Data(state, self.frame_id)
 
     def geometric_jacobian(self, state: State) -> np.ndarray:
         """Rows of the LOCAL_WORLD_ALIGNED frame Jacobian [v; omega] for ``axes``."""
         return state.frame_jacobian(self.frame_id)[self.rows]
 
-    def _rd_of(self, ref_x: np.ndarray) -> np.ndarray:
+    def _rd_of(self, data: _Data, ref_x: np.ndarray) -> np.ndarray:
         """R_d of the rpy part of the reference ref_x (converted once while it holds still)."""
         nl = len(self.lin)
         key = tuple(ref_x[nl:nl + 3].tolist())
-        if key != self._rd_key:  # references hold still most of the time: convert once
-            self._rd_key, self._rd = key, rpy_matrix(self.reference_rpy(ref_x))
-        return self._rd
+        if key != data.rd_key:  # references hold still most of the time: convert once
+            data.rd_key, data.rd = key, rpy_matrix(self.reference_rpy(ref_x))
+        return data.rd
 
     def _orientation(self, state: State, ref_x: np.ndarray):
         """(E = R R_d^T, e = log3(E), J_l^{-1}(e)) at the reference ref_x."""
-        E = state.frame_rotation(self.frame_id) @ self._rd_of(ref_x).T
+        E = state.frame_rotation(self.frame_id) @ self._rd_of(state.task_data(self), ref_x).T
         return E, pin.log3(E), pin.Jlog3(E.T)
 
     def _jacobian(self, state: State, Ainv: np.ndarray | None) -> np.ndarray:
-        """The task Jacobian from J_l^-1 (None: no orientation rows), numpy reference."""
+        """The task Jacobian from J_l^-1 (None: no orientation rows), numpy definition."""
         J6 = state.frame_jacobian(self.frame_id)
         if Ainv is None:
             return J6[self.rows]
@@ -92,23 +128,24 @@ class CartesianTask(Compliance):
 
     def jacobian(self, state: State) -> np.ndarray:
         """The task Jacobian: d x / d q of the task coordinates (orientation rows J_e)."""
-        if self._compiled:
+        if self.kernels == "compiled":
             J6 = state.frame_jacobian(self.frame_id)
             if not self.has_rot:
                 return J6[self.rows]
-            R = self._frame(state)[0]
+            data = state.task_data(self)
+            R = self._frame(state, data)[0]
             ref_x = self.reference(state.t)[0]
             J = np.empty((self.dim, J6.shape[1]))
-            if not cartesian_jacobian(R, J6, ref_x, self._rdbuf, self.lin, self.ang, J):
-                self._convert(ref_x, None)
-                cartesian_jacobian(R, J6, ref_x, self._rdbuf, self.lin, self.ang, J)
+            if not cartesian_jacobian(R, J6, ref_x, data.rdbuf, self.lin, self.ang, J):
+                self._convert(data, ref_x, None)
+                cartesian_jacobian(R, J6, ref_x, data.rdbuf, self.lin, self.ang, J)
             return J
         Ainv = self._orientation(state, self.reference(state.t)[0])[2] if self.has_rot else None
         return self._jacobian(state, Ainv)
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
-        if self._compiled:
+        if self.kernels == "compiled":
             return self._evaluate_compiled(state, ref_x, ref_v)
         nl = len(self.lin)
         err = np.empty(self.dim)
@@ -131,22 +168,23 @@ class CartesianTask(Compliance):
         """evaluate() in one compiled call (nscli.kernels.rotation.cartesian_eval); only the rpy ->
         matrix conversions of the reference are done here (Pinocchio's rpyToMatrix), when it has
         changed or moves, followed by a second call."""
-        R, p = self._frame(state)
+        data = state.task_data(self)
+        R, p = self._frame(state, data)
         J6 = state.frame_jacobian(self.frame_id)
         m = self.dim
         J, F, err = np.empty((m, J6.shape[1])), np.empty(m), np.empty(m)
-        V, status = cartesian_eval(R, p, J6, state.v, ref_x, ref_v, self._rdbuf, -1.0, self.lin, self.ang,
+        V, status = cartesian_eval(R, p, J6, state.v, ref_x, ref_v, data.rdbuf, -1.0, self.lin, self.ang,
                                    self.K, self.D, J, F, err)
         if status:
-            V = cartesian_eval(R, p, J6, state.v, ref_x, ref_v, self._rdbuf, self._convert(ref_x, ref_v),
+            V = cartesian_eval(R, p, J6, state.v, ref_x, ref_v, data.rdbuf, self._convert(data, ref_x, ref_v),
                                self.lin, self.ang, self.K, self.D, J, F, err)[0]
         return TaskEval(J, F, err, V)
 
-    def _convert(self, ref_x: np.ndarray, ref_v: np.ndarray | None) -> float:
+    def _convert(self, data: _Data, ref_x: np.ndarray, ref_v: np.ndarray | None) -> float:
         """Fill the compiled path's [rpy_d; R_d; R_dh] for ref_x; the finite-difference step h of
         omega_d if the rpy reference moves (R_dh = rpy(rpy_d + h rpy'_d)), else 0."""
-        buf = self._rdbuf
-        buf[1:4] = self._rd_of(ref_x)
+        buf = data.rdbuf
+        buf[1:4] = self._rd_of(data, ref_x)
         buf[0] = self.reference_rpy(ref_x)
         nl = len(self.lin)
         if ref_v is not None and ref_v[nl:].any():
@@ -154,27 +192,40 @@ class CartesianTask(Compliance):
             return _H
         return 0.0
 
-    def _frame(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        """(R, p) of the frame at ``state``. Pinocchio hands out views of ``data.oMf``: held per
-        Data object (checked once: the same memory on a second read), they are current after
-        every ``State.update`` without a call; copies are read anew each time."""
-        data = state.data
-        hit = self._views.get(id(data))
-        if hit is not None and hit[0] is data:
-            return hit[1], hit[2]
-        M = data.oMf[self.frame_id]
-        R, p = M.rotation, M.translation
-        again = data.oMf[self.frame_id]
-        if _same_memory(R, again.rotation) and _same_memory(p, again.translation):
-            if len(self._views) >= 8:
-                self._views.clear()
-            self._views[id(data)] = (data, R, p)
-        return R, p
+    @staticmethod
+    def _frame_of(state: State, frame_id: int) -> tuple[np.ndarray, np.ndarray]:
+        M = state.data.oMf[frame_id]
+        return M.rotation, M.translation
+
+    def _frame(self, state: State, data: _Data) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p) of the frame at ``state``: the held views of ``data.oMf``, else fresh copies."""
+        return data.views if data.views is not None else self._frame_of(state, self.frame_id)
 
     def reference_rpy(self, ref: np.ndarray) -> np.ndarray:
         """The full rpy triple; the reference holds all three angles after the position part."""
         nl = len(self.lin)
         return np.asarray(ref[nl:nl + 3], dtype=float)
+
+
+class CartesianPosition(CartesianTask):
+    kind = "cartesian_position"
+    description = "position of a frame origin, world axes subset [m]"
+    unit, force_unit = "m", "N"
+    allowed_axes = POSITION_AXES
+
+
+class CartesianOrientation(CartesianTask):
+    kind = "cartesian_orientation"
+    description = "orientation of a frame, rotation vector log3(R Rd^T), axes rx/ry/rz [rad]"
+    unit, force_unit = "rad", "Nm"
+    allowed_axes = ORIENTATION_AXES
+
+
+class CartesianPose(CartesianTask):
+    kind = "cartesian_pose"
+    description = "position and orientation of a frame, axes x y z rx ry rz"
+    unit, force_unit = "m | rad", "N | Nm"
+    allowed_axes = POSITION_AXES + ORIENTATION_AXES
 
 
 def _same_memory(a: np.ndarray, b: np.ndarray) -> bool:

@@ -15,11 +15,16 @@ Where the closest pair changes, the direction n jumps: the constraint's Jacobian
 continuous only while one pair stays the closest (a limitation of min-distance
 constraints, shared by the papers' self-collision avoidance).
 
-The numpy code below is the reference definition. With compiled kernels
-(:func:`nscli.kernels.compiled`, decided when the constraint is built) one call of
+The numpy code below is the definition. With compiled kernels (``kernels="compiled"``,
+a parameter of the constraint) one call of
 :func:`nscli.kernels.distance.evaluate` does the closed-form pairs, the soft minimum and
 the Jacobian (:class:`_Plan` holds its tables); pairs without a closed form still go
 through python-fcl here, and the kernel's soft minimum takes them in the same order.
+
+Model and data: the constraint holds its bodies, obstacles and the kernel's static tables
+(:class:`_Plan`); the python-fcl objects (posed per query) and the kernel's per-State
+buffers (views of ``data.oMi``, obstacle rows, support masks) are its data
+(:class:`_Data`, one per :class:`~nscli.state.State`).
 """
 
 from __future__ import annotations
@@ -29,13 +34,13 @@ import ctypes
 import numpy as np
 import pinocchio as pin
 
+from ..errors import did_you_mean
 from ..geometry import FclObject, Shape, capsules_box_batch, pair_distance
-from ..kernels import compiled
 from ..kernels import distance as kd
 from ..robot import Body
 from ..state import State
 from ..world import Obstacle
-from .base import TaskEval, UnilateralConstraint
+from .base import Context, TaskEval, UnilateralConstraint
 
 
 def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -64,17 +69,38 @@ class _DistanceConstraint(UnilateralConstraint):
     Pairs whose bounding spheres are farther than d_min + 20 kappa are skipped.
     """
 
-    def __init__(self, name, activation, K, D, smoothing: float) -> None:
-        super().__init__(name, activation, K, D)
+    keys = frozenset({"links", "activation", "smoothing"})
+    unit, force_unit = "m", "N"
+    reports_distance = True
+    default_direction = "decreasing"
+
+    def __init__(self, name, activation, K, D, smoothing: float, *, kernels: str = "compiled") -> None:
+        super().__init__(name, activation, K, D, kernels=kernels)
         self.kappa = float(smoothing)
         self._plan: _Plan | None = None  # set by subclasses when the kernels are compiled
+
+    @classmethod
+    def common(cls, node: dict, ctx: Context) -> tuple:
+        """(activation, K, D, smoothing, bodies on ``links``) of a distance constraint node."""
+        activation, K, D = cls.spring(node, ctx)
+        kappa = ctx.rd.number(node, "smoothing", ctx.path, 0.001, nonneg=True)
+        return activation, K, D, kappa, bodies_on(node, "links", ctx)
+
+    def _fcl_objects(self) -> dict[int, FclObject]:
+        """One python-fcl object per body (id -> object), for the data."""
+        raise NotImplementedError
+
+    def create_data(self, state: State) -> _Data:
+        return _Data(self._fcl_objects(), self._plan, state)
 
     def _evaluate_compiled(self, state: State) -> TaskEval:
         """The kernel path (same result as the numpy path up to rounding)."""
         P = self._plan
         assert P is not None
-        W, Ob = P.placements(state), P.obstacle_rows(state.t)
-        J, v, masks = state.data.J, state.v, P.support(state)
+        data = state.task_data(self)
+        B = data.plan
+        W, Ob = B.placements(state), B.obstacle_rows(t=state.t)
+        J, v, masks = state.data.J, state.v, B.support(state)
         ok = False
         if not P.fallback:
             ok, z, dmin, zdot, Jd, pts = kd.evaluate(W, Ob, P.ei, P.ef, P.pairs, P.slots, P.by_lower, self.kappa,
@@ -88,7 +114,7 @@ class _DistanceConstraint(UnilateralConstraint):
                 if not good[k]:
                     if P.by_lower and lower[k] > dmin + cut:
                         continue  # culled: it cannot be within the cut (as _hits)
-                    hit = self._fcl_hit(state, int(k))
+                    hit = self._fcl_hit(state, data, int(k))
                     d[k], pa[k], pb[k], n[k] = hit.d, hit.pa, hit.pb, hit.n
                     dmin = min(dmin, hit.d)
                 keep.append(k)
@@ -98,7 +124,7 @@ class _DistanceConstraint(UnilateralConstraint):
         ev = self.constraint_eval(Jd, z, zdot)
         return ev._replace(points=pts, distance=dmin)
 
-    def _fcl_hit(self, state: State, k: int):
+    def _fcl_hit(self, state: State, data: _Data, k: int):
         """Pair k of the plan through geometry.pair_distance (shapes without a closed form)."""
         raise NotImplementedError
 
@@ -174,12 +200,14 @@ class Collision(_DistanceConstraint):
     """Robot bodies on ``links`` against world ``obstacles``."""
 
     kind = "collision"
+    description = "unilateral: robot links vs world obstacles, z = min signed distance [m]"
+    keys = _DistanceConstraint.keys | {"obstacles"}
 
-    def __init__(self, name, bodies: list[Body], obstacles: list[Obstacle], activation, K, D, smoothing=0.0) -> None:
-        super().__init__(name, activation, K, D, smoothing)
+    def __init__(self, name, bodies: list[Body], obstacles: list[Obstacle], activation, K, D, smoothing=0.0, *,
+                 kernels: str = "compiled") -> None:
+        super().__init__(name, activation, K, D, smoothing, kernels=kernels)
         self.bodies = bodies
         self.obstacles = obstacles
-        self._fa = {id(b): FclObject(b.shape) for b in bodies}
         # capsules grouped by carrying joint: segment ends in the joint frames, (k, 3)
         self._caps = [a for a in bodies if a.shape.kind == "capsule"]
         self._other = [a for a in bodies if a.shape.kind != "capsule"]
@@ -188,15 +216,32 @@ class Collision(_DistanceConstraint):
         self._l0 = np.array([a.R @ a.shape.a0 + a.t for a in self._caps]).reshape(-1, 3)
         self._l1 = np.array([a.R @ a.shape.a1 + a.t for a in self._caps]).reshape(-1, 3)
         self._radii = np.array([a.shape.radius for a in self._caps])
-        for ob in obstacles:
-            if ob.fcl is None:
-                ob.fcl = FclObject(ob.shape)
-        if compiled():
+        if self.kernels == "compiled":
             self._plan = _Plan.collision(bodies, obstacles)
+
+    @classmethod
+    def from_node(cls, node: dict, ctx: Context) -> Collision:
+        rd, path = ctx.rd, ctx.path
+        activation, K, D, kappa, bodies = cls.common(node, ctx)
+        names = [o.name for o in ctx.world]
+        wanted = rd.get(node, "obstacles", path, list(names))
+        if not isinstance(wanted, list) or not wanted:
+            rd.fail(f"{path}.obstacles", f"must be a non-empty list of world obstacle names; world has {names or ['<none>']}")
+        for j, w in enumerate(wanted):
+            if w not in names:
+                rd.fail(f"{path}.obstacles[{j}]", f"{w!r} is not in `world`; {did_you_mean(str(w), names or ['<none>'])}")
+        return cls(ctx.name, bodies, [o for o in ctx.world if o.name in wanted], activation, K, D, kappa,
+                   kernels=ctx.kernels)
+
+    def _fcl_objects(self) -> dict[int, FclObject]:
+        out = {id(b): FclObject(b.shape) for b in self.bodies}
+        out.update({id(ob): FclObject(ob.shape) for ob in self.obstacles})
+        return out
 
     def evaluate(self, state: State) -> TaskEval:
         if self._plan is not None:
             return self._evaluate_compiled(state)
+        fa = state.task_data(self).fcl
         poses = [ob.pose(state.t) for ob in self.obstacles]
         chunks = []
         caps, other = self._caps, self._other
@@ -220,7 +265,7 @@ class Collision(_DistanceConstraint):
                 todo += caps
             for a in todo:
                 Ra, ta = body_pose(state, a)
-                h = pair_distance(a.shape, Ra, ta, self._fa[id(a)], ob.shape, R, p, ob.fcl)
+                h = pair_distance(a.shape, Ra, ta, fa[id(a)], ob.shape, R, p, fa[id(ob)])
                 chunks.append((np.array([h.d]), h.pa[None], h.pb[None], h.n[None], [a.joint], [None], v[None]))
         return self._eval_arrays(
             state, np.concatenate([c[0] for c in chunks]), np.concatenate([c[1] for c in chunks]),
@@ -228,43 +273,87 @@ class Collision(_DistanceConstraint):
             [j for c in chunks for j in c[4]], [j for c in chunks for j in c[5]],
             np.concatenate([c[6] for c in chunks]))
 
-    def _fcl_hit(self, state: State, k: int):
+    def _fcl_hit(self, state: State, data: _Data, k: int):
         assert self._plan is not None
         a, i = self._plan.sides[k]
         ob = self.obstacles[i]
         R, p, _ = ob.pose(state.t)
         Ra, ta = body_pose(state, a)
-        return pair_distance(a.shape, Ra, ta, self._fa[id(a)], ob.shape, R, p, ob.fcl)
+        return pair_distance(a.shape, Ra, ta, data.fcl[id(a)], ob.shape, R, p, data.fcl[id(ob)])
 
 
 class SelfCollision(_DistanceConstraint):
     """Robot bodies on ``links`` against robot bodies on ``other`` (SRDF-disabled pairs removed)."""
 
     kind = "self_collision"
+    description = "unilateral: robot links vs other robot links, z = min signed distance [m]"
+    keys = _DistanceConstraint.keys | {"other"}
 
-    def __init__(self, name, pairs: list[tuple[Body, Body]], activation, K, D, smoothing=0.0) -> None:
-        super().__init__(name, activation, K, D, smoothing)
+    def __init__(self, name, pairs: list[tuple[Body, Body]], activation, K, D, smoothing=0.0, *,
+                 kernels: str = "compiled") -> None:
+        super().__init__(name, activation, K, D, smoothing, kernels=kernels)
         self.pairs = pairs
-        self._f = {}
-        for a, b in pairs:
-            self._f.setdefault(id(a), FclObject(a.shape))
-            self._f.setdefault(id(b), FclObject(b.shape))
-        if compiled():
+        if self.kernels == "compiled":
             self._plan = _Plan.self_collision(pairs)
+
+    @classmethod
+    def from_node(cls, node: dict, ctx: Context) -> SelfCollision:
+        activation, K, D, kappa, bodies = cls.common(node, ctx)
+        robot = ctx.robot
+        other = bodies_on(node, "other", ctx)
+        pairs = [(a, b) for a in bodies for b in other
+                 if a is not b and a.link != b.link and frozenset((a.link, b.link)) not in robot.disabled_pairs]
+        if not pairs:
+            ctx.rd.fail(f"{ctx.path}.other", "no body pair left to check (same links, or all pairs disabled in the SRDF)")
+        return cls(ctx.name, pairs, activation, K, D, kappa, kernels=ctx.kernels)
+
+    def _fcl_objects(self) -> dict[int, FclObject]:
+        out: dict[int, FclObject] = {}
+        for a, b in self.pairs:
+            out.setdefault(id(a), FclObject(a.shape))
+            out.setdefault(id(b), FclObject(b.shape))
+        return out
 
     def evaluate(self, state: State) -> TaskEval:
         if self._plan is not None:
             return self._evaluate_compiled(state)
+        f = state.task_data(self).fcl
         zero = np.zeros(3)
-        pairs = [(a, self._f[id(a)], body_pose(state, b), b.shape, self._f[id(b)], b.joint, zero) for a, b in self.pairs]
+        pairs = [(a, f[id(a)], body_pose(state, b), b.shape, f[id(b)], b.joint, zero) for a, b in self.pairs]
         return self._eval(state, pairs)
 
-    def _fcl_hit(self, state: State, k: int):
+    def _fcl_hit(self, state: State, data: _Data, k: int):
         assert self._plan is not None
         a, b = self._plan.sides[k]
         Ra, ta = body_pose(state, a)
         Rb, tb = body_pose(state, b)
-        return pair_distance(a.shape, Ra, ta, self._f[id(a)], b.shape, Rb, tb, self._f[id(b)])
+        return pair_distance(a.shape, Ra, ta, data.fcl[id(a)], b.shape, Rb, tb, data.fcl[id(b)])
+
+
+def bodies_on(node: dict, key: str, ctx: Context) -> list[Body]:
+    """The collision bodies on the links listed under ``key`` (each must carry one)."""
+    rd, path, robot = ctx.rd, ctx.path, ctx.robot
+    links = rd.get(node, key, path)
+    with_bodies = sorted({b.link for b in robot.bodies})
+    if not isinstance(links, list) or not links:
+        rd.fail(f"{path}.{key}", f"must be a non-empty list of links; links with collision bodies: {with_bodies or ['<none>']}")
+    out = []
+    for j, ln in enumerate(links):
+        bs = [b for b in robot.bodies if b.link == ln]
+        if not bs:
+            rd.fail(f"{path}.{key}[{j}]", f"{ln!r} has no collision body in {robot.name}; "
+                                          f"{did_you_mean(str(ln), with_bodies or ['<none>'])}")
+        out += bs
+    return out
+
+
+class _Data:
+    """Per-State data of a distance constraint: python-fcl objects (body/obstacle id -> object),
+    and the kernel's buffers (:class:`_PlanData`) when it is compiled."""
+
+    def __init__(self, fcl: dict[int, FclObject], plan: _Plan | None, state: State) -> None:
+        self.fcl = fcl
+        self.plan = _PlanData(plan) if plan is not None else None
 
 
 class _Plan:
@@ -281,16 +370,10 @@ class _Plan:
         self.u = len(joints)
         self.obstacles = obstacles
         self.by_lower = by_lower
-        self.Ob = np.zeros((max(len(obstacles), 1), 15))
-        self._fixed: list[tuple | None] = [None] * len(obstacles)
-        self._data = None  # the Pinocchio data W reads, and W
-        self._W: np.ndarray | None = None
-        self._view = False
         self._ei: list[tuple[int, int, int, int]] = []
         self._ef: list[np.ndarray] = []
         self._pairs: list[tuple[int, int, int, int, int]] = []
         self.sides: list[tuple] = []
-        self._masks: np.ndarray | None = None
 
     def element(self, shape: Shape, source: int, index: int, slot: int, R: np.ndarray, t: np.ndarray) -> int:
         """Add a shape placed at (R, t) in joint ``index`` (source JOINT) or obstacle ``index``."""
@@ -359,6 +442,19 @@ class _Plan:
             P.pair(eb[id(a)], eb[id(b)], 0, 0, (a, b))
         return P.finish()
 
+
+class _PlanData:
+    """The per-State buffers of a :class:`_Plan`: joint placements W, obstacle rows Ob, support masks."""
+
+    def __init__(self, plan: _Plan) -> None:
+        self.p = plan
+        self.Ob = np.zeros((max(len(plan.obstacles), 1), 15))
+        self._fixed: list[tuple | None] = [None] * len(plan.obstacles)
+        self._data = None  # the Pinocchio data W reads, and W
+        self._W: np.ndarray | None = None
+        self._view = False
+        self._masks: np.ndarray | None = None
+
     def placements(self, state: State) -> np.ndarray:
         """W: the joints' world placements as rows (rotation column-major, translation).
 
@@ -377,7 +473,7 @@ class _Plan:
         assert W is not None
         if not self._view:
             oMi = data.oMi
-            for j in self.joints:
+            for j in self.p.joints:
                 M = oMi[j]
                 W[j, :9] = M.rotation.ravel(order="F")
                 W[j, 9:] = M.translation
@@ -387,7 +483,7 @@ class _Plan:
         """Ob: the obstacles' placements and velocities at time t (fixed ones written once:
         their orientation is fixed and a constant Reference is frozen)."""
         Ob = self.Ob
-        for i, ob in enumerate(self.obstacles):
+        for i, ob in enumerate(self.p.obstacles):
             key = self._fixed[i]
             if key is not None and key[0] is ob.R and key[1] is ob.position:
                 continue
@@ -402,8 +498,8 @@ class _Plan:
         """(u, n) bool: the columns of each slot's joint Jacobian (its supporting joints)."""
         if self._masks is None or self._masks.shape[1] != state.n:
             m = state.model
-            masks = np.zeros((self.u, m.nv), dtype=bool)
-            for s, j in enumerate(self.joints):
+            masks = np.zeros((self.p.u, m.nv), dtype=bool)
+            for s, j in enumerate(self.p.joints):
                 for k in m.supports[j]:
                     if k > 0:
                         masks[s, m.idx_vs[k]:m.idx_vs[k] + m.nvs[k]] = True

@@ -16,24 +16,40 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import kernels
+from ..errors import did_you_mean
 from ..kernels.kinematics import manipulability
 from ..state import State
-from .base import TaskEval, UnilateralConstraint
+from .base import Context, TaskEval, UnilateralConstraint
 from .cartesian import CartesianTask
 
 
 class Manipulability(UnilateralConstraint):
-    kind = "manipulability"
+    """z = w(q) of the Cartesian task ``of`` (built after the others: it refers to one)."""
 
-    def __init__(self, name, of: CartesianTask, activation, K, D) -> None:
-        super().__init__(name, activation, K, D)
+    kind = "manipulability"
+    description = "unilateral: singularity avoidance, z = sqrt(det(J J^T)) of another task"
+    keys = frozenset({"of", "activation"})
+    unit, force_unit = "-", "-"
+    after_others = True
+    default_direction = "decreasing"
+
+    def __init__(self, name, of: CartesianTask, activation, K, D, *, kernels: str = "compiled") -> None:
+        super().__init__(name, activation, K, D, kernels=kernels)
         self.of = of
-        self._compiled = kernels.compiled()
+
+    @classmethod
+    def from_node(cls, node: dict, ctx: Context) -> Manipulability:
+        rd, path = ctx.rd, ctx.path
+        activation, K, D = cls.spring(node, ctx)
+        of = rd.string(node, "of", path)
+        cart = {n: t for n, t in ctx.tasks.items() if isinstance(t, CartesianTask)}
+        if of not in cart:
+            rd.fail(f"{path}.of", f"{of!r} is not a Cartesian task of this scenario; {did_you_mean(of, list(cart) or ['<none>'])}")
+        return cls(ctx.name, cart[of], activation, K, D, kernels=ctx.kernels)
 
     def measure(self, state: State) -> tuple[float, np.ndarray]:
         """(w, dw/dq) at ``state`` (compiled: :func:`nscli.kernels.kinematics.manipulability`)."""
-        if self._compiled:
+        if self.kernels == "compiled":
             return manipulability(state.frame_jacobian(self.of.frame_id), self.of.rows)
         return self.measure_reference(state)
 

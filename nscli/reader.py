@@ -1,0 +1,131 @@
+"""Typed access to a scenario's YAML nodes, with the file and key path in every error.
+
+The scenario loader (:mod:`nscli.scenario`) reads the top-level sections with a
+:class:`Reader`; each task kind (:mod:`nscli.tasks`) and each method
+(:mod:`nscli.projectors`) reads its own node with the same reader, so a bad value always
+raises :class:`~nscli.errors.ScenarioError` naming the file, the key path and what would
+be valid. Defaults are written into the node (the loader stores the filled-in copy as
+``resolved_scenario``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import ScenarioError, did_you_mean
+from .trajectory import Reference
+
+MISSING = object()
+
+
+def join(path: str, key: str | int) -> str:
+    """``path.key`` (``key`` alone at the top), ``path[i]`` for an index."""
+    if isinstance(key, int):
+        return f"{path}[{key}]"
+    return f"{path}.{key}" if path else key
+
+
+class Reader:
+    """Typed access to a YAML node that fills defaults into the resolved copy."""
+
+    def __init__(self, file: str) -> None:
+        self.file = file
+
+    def fail(self, path: str, msg: str):
+        raise ScenarioError(self.file, path, msg)
+
+    def mapping(self, node: Any, path: str, known: set[str] | frozenset[str]) -> dict:
+        if not isinstance(node, dict):
+            self.fail(path, f"must be a mapping with keys {sorted(known)}, got {type(node).__name__}")
+        for k in node:
+            if k not in known:
+                self.fail(f"{path}.{k}" if path else str(k), f"unknown key; {did_you_mean(str(k), sorted(known))}")
+        return node
+
+    def get(self, node: dict, key: str, path: str, default: Any = MISSING) -> Any:
+        if key not in node or node[key] is None:
+            if default is MISSING:
+                self.fail(join(path, key), "is required")
+            node[key] = copy.deepcopy(default)
+        return node[key]
+
+    def number(self, node, key, path, default=MISSING, *, positive=False, nonneg=False) -> float:
+        v = self.get(node, key, path, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(join(path, key), f"must be a finite number, got {v!r}")
+        if positive and v <= 0:
+            self.fail(join(path, key), f"must be > 0, got {v!r}")
+        if nonneg and v < 0:
+            self.fail(join(path, key), f"must be >= 0, got {v!r}")
+        return float(v)
+
+    def vector(self, node, key, path, length=None, default=MISSING, *, nonneg=False, what="") -> np.ndarray:
+        v = self.get(node, key, path, default)
+        p = join(path, key)
+        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            self.fail(p, f"must be a list of numbers, got {v!r}")
+        if length is not None and len(v) != length:
+            self.fail(p, f"has {len(v)} values, expected {length}{what}")
+        arr = np.array(v, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            self.fail(p, "values must be finite")
+        if nonneg and np.any(arr < 0):
+            self.fail(p, f"values must be >= 0, got {v}")
+        return arr
+
+    def gains(self, node, key, path, dim, default=MISSING, what="") -> np.ndarray:
+        """A scalar (same for every coordinate) or one value per coordinate, >= 0."""
+        v = self.get(node, key, path, default)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if v < 0 or not math.isfinite(v):
+                self.fail(join(path, key), f"must be >= 0, got {v!r}")
+            return np.full(dim, float(v))
+        return self.vector(node, key, path, dim, nonneg=True, what=what)
+
+    def choice(self, node, key, path, choices, default=MISSING) -> str:
+        v = self.get(node, key, path, default)
+        if v not in choices:
+            self.fail(join(path, key), f"{v!r} is not valid; {did_you_mean(str(v), list(choices))}")
+        return str(v)
+
+    def boolean(self, node, key, path, default=MISSING) -> bool:
+        v = self.get(node, key, path, default)
+        if not isinstance(v, bool):
+            self.fail(join(path, key), f"must be true or false, got {v!r}")
+        return v
+
+    def string(self, node, key, path, default=MISSING) -> str:
+        v = self.get(node, key, path, default)
+        if not isinstance(v, str) or not v:
+            self.fail(join(path, key), f"must be a non-empty string, got {v!r}")
+        return v
+
+    def reference(self, node: dict, path: str, dim: int, what: str) -> Reference:
+        """``target`` (constant) or ``trajectory`` ({kind, waypoints: [{t, value}]}) of ``dim`` values."""
+        if ("target" in node) == ("trajectory" in node):
+            self.fail(path, "give exactly one of `target` (constant) or `trajectory`")
+        if "target" in node:
+            return Reference.constant(self.vector(node, "target", path, dim, what=what))
+        p = f"{path}.trajectory"
+        tr = self.mapping(node["trajectory"], p, {"kind", "waypoints"})
+        kind = self.choice(tr, "kind", p, ["linear", "min_jerk"], "min_jerk")
+        wps = self.get(tr, "waypoints", p)
+        if not isinstance(wps, list) or len(wps) < 2:
+            self.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")
+        times, values = [], []
+        for k, wp in enumerate(wps):
+            wpath = f"{p}.waypoints[{k}]"
+            self.mapping(wp, wpath, {"t", "value"})
+            t = self.number(wp, "t", wpath, nonneg=True)
+            if times and t <= times[-1]:
+                self.fail(f"{wpath}.t", f"times must increase strictly ({t} after {times[-1]})")
+            times.append(t)
+            values.append(self.vector(wp, "value", wpath, dim, what=what))
+        return Reference(kind, tuple(times), np.array(values))
+
+
+__all__ = ["MISSING", "Reader", "join"]
