@@ -70,6 +70,7 @@ class Problem(NamedTuple):
     robot: RobotModel
     dt: float  # [s] control step
     schedule: Schedule | None = None  # timed/triggered events (the stack per step comes with solve)
+    torque_limits: bool = True  # sim.torque_limits: the plant saturates at the robot's effort limits
 
 
 class Resolver(ABC):

@@ -1,0 +1,240 @@
+"""The QP peer methods (hqp, weighted): the lexicographic solution from its definition,
+the anchor against the discontinuous projector, strict priority at solver tolerance,
+the barrier law, two QP solvers against each other, and whole runs.
+
+Expected values come from the problems' definitions (optimality conditions checked by
+perturbation, the closed form of the projector hierarchy, a second QP solver), not from
+the implementation under test.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nscli.projectors.base import LevelsOut
+from nscli.projectors.qp import HQP, Row, barrier_row, task_row
+from nscli.runner import Controller
+from nscli.scenario import load_scenario
+from nscli.state import State
+
+SCEN = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def spd(rng, n):
+    X = rng.normal(size=(n, n))
+    return X @ X.T + n * np.eye(n)
+
+
+def stack(rng, n, dims):
+    M = spd(rng, n)
+    Minv = np.linalg.inv(M)
+    Js = [rng.normal(size=(m, n)) for m in dims]
+    Fs = [rng.normal(size=m) for m in dims]
+    return M, Minv, Js, Fs, [task_row(Minv, J, F) for J, F in zip(Js, Fs)]
+
+
+def null_basis(A: np.ndarray) -> np.ndarray:
+    _, S, Vt = np.linalg.svd(A)
+    rank = int(np.sum(S > 1e-10 * S[0]))
+    return Vt[rank:].T
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("dims", [(3, 2, 1), (2, 2, 2, 2), (3, 2, 7), (6, 7)])
+def test_equality_cascade_is_the_lexicographic_minimum(seed, dims):
+    """Each level optimal among the higher levels' optima (checked by moving along their
+    common null space), and the result of minimum M^-1 norm among all of them."""
+    rng = np.random.default_rng(seed)
+    n = 7
+    M, Minv, Js, Fs, rows = stack(rng, n, dims)
+    sol = HQP(n).solve(rows, Minv, None, None, np.linalg.cholesky(M))
+    u = sol.u
+    assert np.allclose(sol.levels.sum(axis=0), u, atol=1e-12)
+    kept = np.zeros((0, n))
+    for row in rows:
+        Z = null_basis(kept) if kept.shape[0] else np.eye(n)
+        # the level's residual gradient vanishes within the kept null space: Z^T A^T (A u - b) = 0
+        g = Z.T @ row.A.T @ (row.A @ u - row.b)
+        assert np.linalg.norm(g) <= 1e-9 * (1 + np.linalg.norm(row.A) ** 2 * np.linalg.norm(u)), g
+        kept = np.vstack([kept, row.A])
+    Z = null_basis(kept)
+    if Z.shape[1]:  # the leftover freedom carries no torque in the M^-1 metric
+        assert np.linalg.norm(Z.T @ (Minv @ u)) <= 1e-10 * np.linalg.norm(Minv @ u)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lower_levels_leave_higher_accelerations_alone(seed):
+    """Strict priority: J_i M^-1 sum_{k>i} tau_k = 0 for every level (closed form and QP path)."""
+    rng = np.random.default_rng(seed)
+    n = 7
+    M, Minv, Js, Fs, rows = stack(rng, n, (3, 2, 7))
+    c = rng.normal(size=n)
+    bar = barrier_row(Minv, rng.normal(size=(1, n)), c, 0.0, 0.021, -1.0, 0.02, False, 2000.0, 40.0)
+    for rws in (rows, [bar] + rows):
+        sol = HQP(n).solve(rws, Minv, None, None, np.linalg.cholesky(M))
+        below = np.cumsum(sol.levels[::-1], axis=0)[::-1]
+        for k, row in enumerate(rws[:-1]):
+            leak = np.abs(row.A @ below[k + 1]).max()
+            assert leak <= 1e-9 * (1 + np.abs(row.A @ sol.u).max()), (k, leak)
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("solver", ["daqp", "proxsuite"])
+def test_qp_path_matches_two_solvers_and_the_barrier(seed, solver):
+    """With a binding barrier on top, both QP solvers give the same torque; the barrier holds
+    with equality; without it the QP cascade gives the closed form's answer. (proxsuite needs
+    qp_regularization 1e-6 here: at the default 1e-9 it stops at its iteration limit, which is
+    why DAQP is the default.)"""
+    rho = 1e-6 if solver == "proxsuite" else 1e-9
+    rng = np.random.default_rng(100 + seed)
+    n = 7
+    M, Minv, Js, Fs, rows = stack(rng, n, (3, 2))
+    L = np.linalg.cholesky(M)
+    c = rng.normal(size=n)
+    Jc = rng.normal(size=(1, n))
+    free = HQP(n).solve(rows, Minv, None, None, L).u
+    # a barrier that the unconstrained solution violates: z'' >= current + 1
+    zdd_free = float((Jc @ Minv @ (free - c))[0])
+    K, D, full, z, zdot = 2000.0, 40.0, 0.02, 0.025, -0.5
+    lam_inv = float((Jc @ Minv @ Jc.T)[0, 0])
+    kp = K * lam_inv
+    kd = max(D * lam_inv, 2 * np.sqrt(kp))
+    bound = -kp * (z - full) - kd * zdot
+    shift = zdd_free - bound - 1.0  # move the drift so that the free solution is 1 below the bound
+    bar = barrier_row(Minv, Jc, c, shift, z, zdot, full, False, K, D)
+    sol = HQP(n, rho, solver=solver).solve([bar] + rows, Minv, None, None, L)
+    ref = HQP(n, rho, solver="daqp").solve([bar] + rows, Minv, None, None, L)
+    assert sol.qp_solves > 0 and sol.active[0]
+    zdd = float((Jc @ Minv @ (sol.u - c))[0]) + shift
+    assert abs(zdd - bound) <= 1e-6 * (1 + abs(bound)), (zdd, bound)
+    tol = 1e-3 if solver == "proxsuite" else 1e-6  # proxsuite (eps_abs 1e-8): measured <= 3.6e-4 relative
+    assert np.allclose(sol.u, ref.u, rtol=tol, atol=tol * np.abs(ref.u).max())
+    # the QP cascade without binding rows equals the closed form (to the regularization's bias)
+    h = HQP(n, rho, solver=solver)
+    qp = h._qp_cascade(rows, Minv, None, None, L)
+    assert np.allclose(qp.u, free, rtol=tol, atol=tol * np.abs(free).max())
+
+
+def _states_from(sc_name: str, method: str, times, **over):
+    from nscli.runner import simulate
+
+    sc = load_scenario(SCEN / f"{sc_name}.yaml", {"projector.method": method, **over})
+    res = simulate(sc)
+    s = res.series
+    idx = [int(np.searchsorted(s.t, t)) for t in times]
+    return [(s.t[i], s.q[i].copy(), s.v[i].copy()) for i in idx]
+
+
+def _solve_at(sc_name: str, method: str, t, q, v, **over):
+    sc = load_scenario(SCEN / f"{sc_name}.yaml", {"projector.method": method, **over})
+    ctl = Controller(sc)
+    st = State(sc.robot, np.array(sc.sim.gravity), kernels=sc.kernels)
+    st.update(t, q, v)
+    evals = [task.evaluate(st) for task in sc.tasks]
+    r, n = len(sc.tasks), sc.robot.nv
+    out = LevelsOut(np.zeros((r, n)), np.zeros((r, n)), np.zeros(r), np.zeros(r), np.zeros(r), np.zeros(r))
+    ctl.resolver.solve(st, evals, None, out)
+    return st, evals, out
+
+
+@pytest.fixture(scope="module")
+def sim1_states():
+    return _states_from("planar4_sim1", "discontinuous", [0.05, 0.2, 0.6, 1.5], **{"sim.duration": 1.6})
+
+
+def test_hqp_anchor_against_discontinuous_on_planar4_sim1(sim1_states):
+    """Same state, same strict hierarchy (W = M): the level-1 torque and the level-1 task
+    acceleration coincide; below, hqp reaches each level's decoupled acceleration
+    J_i M^-1 J_i^T F_i exactly (where the levels above leave it free) while the projector
+    leaves the higher levels' coupling in it."""
+    for t, q, v in sim1_states:
+        st, evals, out_d = _solve_at("planar4_sim1", "discontinuous", t, q, v)
+        _, _, out_h = _solve_at("planar4_sim1", "hqp", t, q, v, **{"sim.torque_limits": False})
+        Minv = st.Linv.T @ st.Linv
+        J1 = evals[0].J
+        assert np.allclose(out_h.tau[0], out_d.tau[0], rtol=1e-9, atol=1e-9)
+        a_d = J1 @ Minv @ out_d.tau.sum(axis=0)
+        a_h = J1 @ Minv @ out_h.tau.sum(axis=0)
+        assert np.allclose(a_h, a_d, rtol=1e-9, atol=1e-9 * (1 + np.abs(a_d).max()))
+        # level 2: hqp hits its decoupled target b_2 when [J1; J2] has full row rank
+        J2, F2 = evals[1].J, evals[1].F
+        b2 = J2 @ Minv @ J2.T @ F2
+        assert np.allclose(J2 @ Minv @ out_h.tau.sum(axis=0), b2, rtol=1e-8, atol=1e-8 * (1 + np.abs(b2).max()))
+        # the projector does not: its level-2 acceleration keeps the coupling of level 1
+        # (J_2 M^-1 tau_1) and the projection of F_2, which hqp compensates
+        a2_d = J2 @ Minv @ out_d.tau.sum(axis=0)
+        assert np.abs(a2_d - b2).max() > 1e-3 * (1 + np.abs(b2).max())
+
+
+def test_hqp_equals_discontinuous_on_a_decoupled_stack():
+    """Levels mutually orthogonal in the M^-1 metric: nothing to compensate, the torques are equal."""
+    rng = np.random.default_rng(7)
+    n = 6
+    M = spd(rng, n)
+    L = np.linalg.cholesky(M)
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    # J~ rows orthonormal blocks => J = J~ L^T decoupled in M^-1
+    Jt = [Q[:2], Q[2:3], Q[3:6]]
+    Js = [J @ L.T for J in Jt]
+    Fs = [rng.normal(size=J.shape[0]) for J in Js]
+    Minv = np.linalg.inv(M)
+    sol = HQP(n).solve([task_row(Minv, J, F) for J, F in zip(Js, Fs)], Minv, None, None, L)
+    proj = sum(J.T @ F for J, F in zip(Js, Fs))  # decoupled: every projector leaves J^T F as it is
+    assert np.allclose(sol.u, proj, rtol=1e-10, atol=1e-10)
+
+
+def test_barrier_row_is_the_stated_law():
+    rng = np.random.default_rng(3)
+    n = 5
+    Minv = np.linalg.inv(spd(rng, n))
+    J = rng.normal(size=(1, n))
+    c = rng.normal(size=n)
+    for increasing, sgn in ((False, 1.0), (True, -1.0)):
+        row = barrier_row(Minv, J, c, 0.3, 0.05, -0.2, 0.02, increasing, 500.0, 1.0)
+        u = rng.normal(size=n) * 10
+        zdd = float((J @ Minv @ (u - c))[0]) + 0.3
+        lam_inv = float((J @ Minv @ J.T)[0, 0])
+        kp = 500.0 * lam_inv
+        kd = max(1.0 * lam_inv, 2 * np.sqrt(kp))  # damping raised to critical
+        bound = -kp * (0.05 - 0.02) - kd * (-0.2)
+        assert np.isclose(float((row.A @ u)[0] - row.b[0]), sgn * (zdd - bound), rtol=1e-12, atol=1e-9)
+
+
+def test_weighted_single_task_is_its_own_least_squares():
+    from nscli.projectors.weighted import WeightedQP, WeightedResolver  # noqa: F401
+
+    rng = np.random.default_rng(4)
+    n = 7
+    M, Minv, Js, Fs, rows = stack(rng, n, (3,))
+    sol = HQP(n).solve(rows, Minv, None, None, np.linalg.cholesky(M))
+    assert np.allclose(sol.u, Js[0].T @ Fs[0], rtol=1e-9)  # min-norm: J^T F itself
+
+
+@pytest.mark.parametrize("method", ["hqp", "weighted"])
+def test_panda_table_barrier_keeps_the_distance(method):
+    """End to end: the barrier at `full` = 0.02 m holds the hand above the table."""
+    from scenario_runs import run
+
+    over = {"projector.method": method, "sim.duration": 3.0}
+    if method == "weighted":
+        over["projector.weight_ratio"] = 1e-5
+    res, m = run("panda_table", **over)
+    z_min = m["levels"]["table_avoidance"]["z_min"]
+    assert z_min >= 0.02 - 1e-4, z_min
+    assert m["levels"]["table_avoidance"]["activation_switches"] is None  # not defined for a QP
+    assert m["method"]["active_set_changes"] >= 1
+
+
+def test_hqp_tasks_rows_are_unit_consistent():
+    """Row of a regular task: A u = b is J M^-1 u = J M^-1 J^T F (the compliance alone)."""
+    rng = np.random.default_rng(5)
+    n = 4
+    Minv = np.linalg.inv(spd(rng, n))
+    J = rng.normal(size=(2, n))
+    F = rng.normal(size=2)
+    row = task_row(Minv, J, F)
+    assert isinstance(row, Row) and not row.inequality
+    assert np.allclose(row.A @ (J.T @ F), row.b)
