@@ -166,7 +166,7 @@ def test_hqp_anchor_against_discontinuous_on_planar4_sim1(sim1_states):
         # the projector does not: its level-2 acceleration keeps the coupling of level 1
         # (J_2 M^-1 tau_1) and the projection of F_2, which hqp compensates
         a2_d = J2 @ Minv @ out_d.tau.sum(axis=0)
-        assert np.abs(a2_d - b2).max() > 1e-3 * (1 + np.abs(b2).max())
+        assert np.abs(a2_d - b2).max() > 1e-2 * np.abs(b2).max()
 
 
 def test_hqp_equals_discontinuous_on_a_decoupled_stack():
