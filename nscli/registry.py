@@ -25,6 +25,9 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
+from .projectors.base import Method
+from .tasks.base import Task
+
 TASK_GROUP = "nscli.tasks"
 METHOD_GROUP = "nscli.methods"
 
@@ -43,7 +46,7 @@ class Entry:
 
 
 @dataclass(frozen=True)
-class Problem:
+class PluginProblem:
     """A plugin left out, and why."""
 
     group: str
@@ -59,7 +62,7 @@ class _Registry:
     def __init__(self) -> None:
         self.tasks: dict[str, Entry] = {}
         self.methods: dict[str, Entry] = {}
-        self.problems: list[Problem] = []
+        self.problems: list[PluginProblem] = []
 
 
 _REG: _Registry | None = None
@@ -87,29 +90,29 @@ def _plugins(reg: _Registry, group: str, base: type, attr: str, table: dict[str,
     try:
         eps = sorted(metadata.entry_points(group=group), key=lambda e: (e.name, e.value))
     except Exception as exc:  # a broken installed distribution's metadata
-        reg.problems.append(Problem(group, "*", "installed plugins", f"cannot read entry points: {exc}"))
+        reg.problems.append(PluginProblem(group, "*", "installed plugins", f"cannot read entry points: {exc}"))
         return
     for ep in eps:
         origin = _origin(ep)
         try:
             obj = ep.load()
         except Exception as exc:
-            reg.problems.append(Problem(group, ep.name, origin,
-                                        f"it fails to import ({type(exc).__name__}: {exc}); fix or uninstall that "
-                                        "distribution"))
+            reg.problems.append(PluginProblem(group, ep.name, origin,
+                                              f"it fails to import ({type(exc).__name__}: {exc}); fix or uninstall that "
+                                              "distribution"))
             continue
         if not (inspect.isclass(obj) and issubclass(obj, base)) or inspect.isabstract(obj):
-            reg.problems.append(Problem(group, ep.name, origin,
-                                        f"{ep.value} is not a concrete subclass of {base.__module__}.{base.__name__}"))
+            reg.problems.append(PluginProblem(group, ep.name, origin,
+                                              f"{ep.value} is not a concrete subclass of {base.__module__}.{base.__name__}"))
             continue
         key = obj.__dict__.get(attr) or ""
         if not isinstance(key, str) or not key:
-            reg.problems.append(Problem(group, ep.name, origin, f"{obj.__name__} declares no `{attr}`"))
+            reg.problems.append(PluginProblem(group, ep.name, origin, f"{obj.__name__} declares no `{attr}`"))
             continue
         if key in table:
-            reg.problems.append(Problem(group, ep.name, origin,
-                                        f"its {attr} {key!r} is already taken by {table[key].origin}; "
-                                        "rename it in the plugin"))
+            reg.problems.append(PluginProblem(group, ep.name, origin,
+                                              f"its {attr} {key!r} is already taken by {table[key].origin}; "
+                                              "rename it in the plugin"))
             continue
         table[key] = Entry(key, obj, origin)
 
@@ -117,9 +120,6 @@ def _plugins(reg: _Registry, group: str, base: type, attr: str, table: dict[str,
 def _load() -> _Registry:
     global _REG
     if _REG is None:
-        from .projectors.base import Method
-        from .tasks.base import Task
-
         reg = _Registry()
         for cls in _shipped("nscli.tasks", Task, "kind"):
             reg.tasks[cls.kind] = Entry(cls.kind, cls, "nscli")
@@ -154,7 +154,7 @@ def shipped_methods() -> list[str]:
     return [k for k, e in methods().items() if e.origin == "nscli"]
 
 
-def problems() -> list[Problem]:
+def problems() -> list[PluginProblem]:
     """Plugins left out (empty when every plugin loaded)."""
     return list(_load().problems)
 
@@ -167,5 +167,5 @@ def missing_hint(group: str, name: str) -> str:
     return ""
 
 
-__all__ = ["METHOD_GROUP", "TASK_GROUP", "Entry", "Problem", "methods", "missing_hint", "problems", "reload",
+__all__ = ["METHOD_GROUP", "TASK_GROUP", "Entry", "PluginProblem", "methods", "missing_hint", "problems", "reload",
            "shipped_methods", "task_kinds"]

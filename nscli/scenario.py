@@ -244,8 +244,13 @@ def kernels_mode(kernels: str | None) -> str:
 
 
 def _projector(rd: Reader, top: dict) -> ProjectorSpec:
-    """The ``projector:`` section: shared keys, then every method's own keys (each method checks
-    and resolves its keys, whichever is chosen: ``compare`` runs them all on one file)."""
+    """The ``projector:`` section: shared keys, then every method's own keys.
+
+    Each method checks the keys it declares whichever is chosen (``compare`` runs them all on
+    one file). Defaults are filled in (into ``resolved_scenario``) for the chosen method and,
+    as they always were, for the shipped ones; a plugin method that is not chosen checks a
+    copy, so installing a plugin does not change other runs' resolved scenarios.
+    """
     methods = registry.methods()
     known = set(PROJECTOR_KEYS)
     for e in methods.values():
@@ -260,7 +265,8 @@ def _projector(rd: Reader, top: dict) -> ProjectorSpec:
     weighting = rd.choice(pnode, "weighting", "projector", ["dynamic", "identity"], "dynamic")
     impl = None
     for name, e in methods.items():
-        m = _guarded(rd, "projector", e, lambda e=e: e.cls.from_node(pnode, rd, "projector", shape))
+        node = pnode if name == method or e.origin == "nscli" else copy.deepcopy(pnode)
+        m = _guarded(rd, "projector", e, lambda e=e, node=node: e.cls.from_node(node, rd, "projector", shape))
         if name == method:
             impl = m
     assert impl is not None

@@ -113,11 +113,8 @@ class Task(ABC):
         self.name = name
         self.dim = dim
         self.kernels = check_mode(kernels)
-
-    @property
-    def compiled(self) -> bool:
-        """True when this task evaluates through the compiled kernels."""
-        return self.kernels == "compiled"
+        #: True when this task evaluates through the compiled kernels (fixed with ``kernels``)
+        self.compiled = self.kernels == "compiled"
 
     @property
     def is_constraint(self) -> bool:
@@ -175,7 +172,7 @@ class Compliance(Task):
         self.reference = reference
 
     def force(self, err: np.ndarray, xdot_err: np.ndarray) -> tuple[np.ndarray, float]:
-        if self.kernels == "compiled":
+        if self.compiled:
             return compliance_force(self.K, self.D, err, xdot_err)
         F = -self.K * err - self.D * xdot_err
         return F, 0.5 * float(err @ (self.K * err))

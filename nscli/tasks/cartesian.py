@@ -128,7 +128,7 @@ class CartesianTask(Compliance):
 
     def jacobian(self, state: State) -> np.ndarray:
         """The task Jacobian: d x / d q of the task coordinates (orientation rows J_e)."""
-        if self.kernels == "compiled":
+        if self.compiled:
             J6 = state.frame_jacobian(self.frame_id)
             if not self.has_rot:
                 return J6[self.rows]
@@ -145,7 +145,7 @@ class CartesianTask(Compliance):
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
-        if self.kernels == "compiled":
+        if self.compiled:
             return self._evaluate_compiled(state, ref_x, ref_v)
         nl = len(self.lin)
         err = np.empty(self.dim)

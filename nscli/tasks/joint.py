@@ -57,7 +57,7 @@ class JointTask(Compliance):
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
-        if self.kernels == "compiled":
+        if self.compiled:
             err, F, V = joint_compliance(state.q, state.v, self.idx, ref_x, ref_v, self.K, self.D)
             return TaskEval(self.J, F, err, V)
         err = state.q[self.idx] - ref_x

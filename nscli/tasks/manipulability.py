@@ -49,7 +49,7 @@ class Manipulability(UnilateralConstraint):
 
     def measure(self, state: State) -> tuple[float, np.ndarray]:
         """(w, dw/dq) at ``state`` (compiled: :func:`nscli.kernels.kinematics.manipulability`)."""
-        if self.kernels == "compiled":
+        if self.compiled:
             return manipulability(state.frame_jacobian(self.of.frame_id), self.of.rows)
         return self.measure_reference(state)
 
