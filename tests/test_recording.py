@@ -268,10 +268,10 @@ def test_mcap_channels_schemas_counts(slider):
     assert {t: s.name for t, s in schemas.items()} == {
         "/joint_states": "foxglove.JointStates", "/tf": "foxglove.FrameTransforms", "/torques": "nscli.Torques",
         "/levels": "nscli.Levels", "/activations": "nscli.Activations", "/metrics": "nscli.Metrics",
-        "/scenario": "nscli.Scenario"}
+        "/scenario": "nscli.Scenario", "/scene": "foxglove.SceneUpdate", "/robot_description": "std_msgs/String"}
     assert all(s.encoding == "jsonschema" and json.loads(s.data)["title"] == s.name for s in schemas.values())
     assert counts == {"/joint_states": N, "/tf": N, "/torques": N, "/levels": N, "/activations": N,
-                      "/metrics": 1, "/scenario": 1}
+                      "/metrics": 1, "/scenario": 1, "/scene": 1, "/robot_description": 1}
     t_ns = np.round(ts["t"].to_numpy() * NS).astype(np.int64)
     for topic in ("/joint_states", "/tf", "/levels", "/activations"):
         np.testing.assert_array_equal([lt for lt, _ in msgs[topic]], t_ns)
@@ -319,9 +319,12 @@ def test_mcap_frame_transforms_are_link_poses(planar3):
     pin.framesForwardKinematics(model, data, ts[["q.j1", "q.j2", "q.j3"]].to_numpy()[k])
     tfs = {x["child_frame_id"]: x for x in msgs["/tf"][k][1]["transforms"]}
     assert {"base", "link1", "link2", "link3", "tcp"} <= set(tfs)
-    assert {x["parent_frame_id"] for x in tfs.values()} == {"world"}
+    # the kinematic tree: each link in its parent link's frame (world -> base -> link1 -> ... -> tcp)
+    assert {x["child_frame_id"]: x["parent_frame_id"] for x in tfs.values()} == {
+        "base": "world", "link1": "base", "link2": "link1", "link3": "link2", "tcp": "link3"}
     for name in ("link2", "tcp"):
-        M = data.oMf[model.getFrameId(name)]
+        parent = data.oMf[model.getFrameId(tfs[name]["parent_frame_id"])]
+        M = parent.inverse() * data.oMf[model.getFrameId(name)]
         tr, rot = tfs[name]["translation"], tfs[name]["rotation"]
         np.testing.assert_allclose([tr["x"], tr["y"], tr["z"]], M.translation, atol=1e-9)
         q = quaternions(M.rotation[None])[0]

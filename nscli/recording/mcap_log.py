@@ -1,29 +1,41 @@
-"""MCAP logs (``.mcap``) of a run: JSON-schema channels, log time = simulation time [ns].
+"""MCAP logs (``.mcap``) of a run: JSON channels, log time = simulation time [ns].
 
 Written after the loop from :class:`~nscli.recording.data.RunData`. Channels:
 
-=====================  ==========================  ==========================================
-topic                  schema                      one message
-=====================  ==========================  ==========================================
-``/joint_states``      ``foxglove.JointStates``    per step: q, q', commanded torque per joint
-``/tf``                ``foxglove.FrameTransforms`` per step: world -> every link (Pinocchio FK)
-``/torques``           ``nscli.Torques``           per step: commanded, gravity, tau_mu, and
-                                                   the projected / unprojected torque per
-                                                   level; saturated (0/1)
-``/levels``            ``nscli.Levels``            per step, per level: error, leak, leak_force,
-                                                   potential, kinetic, energy, activation_min
-``/activations``       ``nscli.Activations``       per step, per constraint: a, N_des, z (and
-                                                   distance and nearest points of distance
-                                                   constraints)
-``/metrics``           ``nscli.Metrics``           once, at the last step: metrics and timing
-``/scenario``          ``nscli.Scenario``          once, at t = 0: the resolved scenario
-=====================  ==========================  ==========================================
+=======================  ============================  ========================================
+topic                    schema                        messages
+=======================  ============================  ========================================
+``/joint_states``        ``foxglove.JointStates``      per step: q, q', commanded torque
+``/tf``                  ``foxglove.FrameTransforms``  per step: the kinematic tree, parent link
+                                                       -> child link along the URDF joints
+                                                       (world -> root), and world ->
+                                                       ``obstacle/<name>`` (moving ones move)
+``/scene``               ``foxglove.SceneUpdate``      at t = 0: the links' URDF meshes
+                                                       (embedded), the collision bodies
+                                                       (``collision/<link>``) and the obstacles,
+                                                       each locked to its frame
+``/scene/nearest``       ``foxglove.SceneUpdate``      per step (distance constraints): the
+                                                       nearest-point segments, coloured by a
+``/robot_description``   ``std_msgs/String``           at t = 0: the URDF text
+``/torques``             ``nscli.Torques``             per step: commanded, gravity, tau_mu,
+                                                       projected / unprojected torque per level;
+                                                       saturated (0/1)
+``/levels``              ``nscli.Levels``              per step, per level: error, leak,
+                                                       leak_force, potential, kinetic, energy,
+                                                       activation_min
+``/activations``         ``nscli.Activations``         per step, per constraint: a, N_des, z
+                                                       (distance and nearest points)
+``/metrics``             ``nscli.Metrics``             once, at the last step
+``/scenario``            ``nscli.Scenario``            once, at t = 0: the resolved scenario
+=======================  ============================  ========================================
 
-Foxglove recognises the two ``foxglove.*`` schemas by name; its Plot panel plots any
-numeric path (``/levels.tcp.error``, ``/torques.commanded.j1``). Non-finite numbers are
-written as ``null`` (JSON has no NaN); numbers carry 10 significant digits. Messages are
-built from one template per channel filled with ``%`` (several times faster than
-``json.dumps`` per message).
+The ``foxglove.*`` channels carry the official JSON schemas verbatim
+(:mod:`nscli.recording.foxglove`); every field they require is written, none is null.
+The ``nscli.*`` schemas list every key as required; there non-finite numbers are written
+as ``null`` (JSON has no NaN). Numbers carry 10 significant digits. Messages are built
+from one template per channel filled with ``%`` (several times faster than
+``json.dumps`` per message). log_time = publish_time = simulation time, as the file's
+``nscli`` metadata record says.
 """
 
 from __future__ import annotations
@@ -35,39 +47,16 @@ from typing import Any
 
 import numpy as np
 
-from .data import RunData, link_poses
+from . import foxglove as fg
+from .data import RunData, obstacles_of
 
-WORLD_FRAME = "world"
 #: 10 significant digits (relative error <= 5e-11): 2.5x faster to format than ``repr``
 NUMBER_FORMAT = "%.10g"
 
-NUMBER = {"type": ["number", "null"]}
-TIME = {"type": "object", "title": "time",
-        "properties": {"sec": {"type": "integer", "minimum": 0},
-                       "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}}
-
-JOINT_STATES_SCHEMA = {
-    "title": "foxglove.JointStates", "description": "The state of a set of joints at a given time",
-    "type": "object",
-    "properties": {
-        "timestamp": TIME,
-        "joints": {"type": "array", "items": {
-            "title": "foxglove.JointState", "type": "object",
-            "properties": {"name": {"type": "string"}, "position": NUMBER, "velocity": NUMBER, "effort": NUMBER}}},
-    },
-}
-FRAME_TRANSFORMS_SCHEMA = {
-    "title": "foxglove.FrameTransforms", "description": "An array of FrameTransform messages", "type": "object",
-    "properties": {"transforms": {"type": "array", "items": {
-        "title": "foxglove.FrameTransform", "type": "object",
-        "properties": {
-            "timestamp": TIME, "parent_frame_id": {"type": "string"}, "child_frame_id": {"type": "string"},
-            "translation": {"title": "foxglove.Vector3", "type": "object",
-                            "properties": {k: {"type": "number"} for k in "xyz"}},
-            "rotation": {"title": "foxglove.Quaternion", "type": "object",
-                         "properties": {k: {"type": "number"} for k in "xyzw"}},
-        }}}},
-}
+NUMBER = {"type": ["number", "null"]}  # nscli.* channels: non-finite values are null
+ROBOT_DESCRIPTION_SCHEMA = {"title": "std_msgs/String", "type": "object",
+                            "properties": {"data": {"type": "string", "description": "the robot's URDF"}},
+                            "required": ["data"]}
 
 
 class _Col:
@@ -135,9 +124,11 @@ def _schema_of(node: Any) -> dict:
     if isinstance(node, _Col):
         return {"type": "integer"} if node.kind == "integer" else NUMBER
     if isinstance(node, dict):
-        return {"type": "object", "properties": {str(k): _schema_of(v) for k, v in node.items()}}
+        return {"type": "object", "properties": {str(k): _schema_of(v) for k, v in node.items()},
+                "required": [str(k) for k in node]}
     if isinstance(node, (list, tuple)):
-        return {"type": "array", "items": _schema_of(node[0]) if node else {}}
+        items = [_schema_of(v) for v in node]
+        return {"type": "array", "items": items[0] if items and all(i == items[0] for i in items) else {}}
     if node is None:
         return {}
     if isinstance(node, bool):
@@ -174,15 +165,38 @@ def channels(run: RunData) -> dict[str, tuple[str, dict, list[bytes]]]:
     js = {"timestamp": stamp, "joints": [
         {"name": j, "position": _Col(run.q[:, k]), "velocity": _Col(run.v[:, k]), "effort": _Col(run.tau[:, k])}
         for k, j in enumerate(run.joints)]}
-    out["/joint_states"] = ("foxglove.JointStates", JOINT_STATES_SCHEMA, messages(js, N))
+    out["/joint_states"] = ("foxglove.JointStates", fg.official_schema("foxglove.JointStates"), messages(js, N))
 
-    names, pos, quat = link_poses(run.scenario.robot, run.q)
+    # the kinematic tree (parent link -> child link) and every obstacle's frame (world -> obstacle/<name>)
+    parents, names, pos, quat = fg.tree_transforms(run.scenario.robot, run.q)
+    frames = [(parents[c], names[c], pos[:, c], quat[:, c]) for c in range(len(names))]
+    for ob in obstacles_of(run.scenario):
+        P, Q = fg.obstacle_poses(ob, run.t)
+        frames.append((fg.WORLD_FRAME, fg.obstacle_frame(ob.name), P, Q))
     tf = {"transforms": [
-        {"timestamp": stamp, "parent_frame_id": WORLD_FRAME, "child_frame_id": name,
-         "translation": {a: _Col(pos[:, c, k]) for k, a in enumerate("xyz")},
-         "rotation": {a: _Col(quat[:, c, k]) for k, a in enumerate("xyzw")}}
-        for c, name in enumerate(names)]}
-    out["/tf"] = ("foxglove.FrameTransforms", FRAME_TRANSFORMS_SCHEMA, messages(tf, N))
+        {"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
+         "translation": {a: _Col(P[:, k]) for k, a in enumerate("xyz")},
+         "rotation": {a: _Col(Q[:, k]) for k, a in enumerate("xyzw")}}
+        for parent, child, P, Q in frames]}
+    out["/tf"] = ("foxglove.FrameTransforms", fg.official_schema("foxglove.FrameTransforms"), messages(tf, N))
+
+    near = run.nearest_points()
+    if near:  # nearest-point segments as scene entities (non-finite steps: an invisible segment at 0)
+        ents = []
+        for i, p in near.items():
+            ok = np.isfinite(p).all(axis=(1, 2))
+            p = np.where(ok[:, None, None], p, 0.0)
+            a = np.clip(np.nan_to_num(run.gate[:, i]), 0.0, 1.0)
+            color = {"r": _Col(np.clip(2.0 * a, 0, 1) * 0.9), "g": _Col(np.clip(2.0 * (1 - a), 0, 1) * 0.8),
+                     "b": 0.15, "a": _Col(ok.astype(float))}
+            line = {"type": 0, "pose": fg.pose(), "thickness": 0.004, "scale_invariant": False,
+                    "points": [{a_: _Col(p[:, s_, k]) for k, a_ in enumerate("xyz")} for s_ in (0, 1)],
+                    "color": color, "colors": [], "indices": []}
+            e = fg.entity(fg.WORLD_FRAME, f"nearest/{run.levels[i].name}", stamp, lines=[line])
+            e["frame_locked"] = False
+            ents.append(e)
+        out["/scene/nearest"] = ("foxglove.SceneUpdate", fg.official_schema("foxglove.SceneUpdate"),
+                                 messages({"deletions": [], "entities": ents}, N))
 
     def per_joint(a: np.ndarray) -> dict:
         return {j: _Col(a[:, k]) for k, j in enumerate(run.joints)}
@@ -198,7 +212,7 @@ def channels(run: RunData) -> dict[str, tuple[str, dict, list[bytes]]]:
 
     energy = run.energy
     lvl = {"t": _Col(run.t), "levels": {lv.name: {
-        "level": lv.index + 1, "error": _Col(run.error[:, lv.index]), "leak": _Col(run.leak_acc[:, lv.index]),
+        "level": lv.level, "error": _Col(run.error[:, lv.index]), "leak": _Col(run.leak_acc[:, lv.index]),
         "leak_force": _Col(run.leak_force[:, lv.index]), "potential": _Col(run.potential[:, lv.index]),
         "kinetic": _Col(run.kinetic[:, lv.index]), "energy": _Col(energy[:, lv.index]),
         "activation_min": _Col(run.act_min[:, lv.index])} for lv in run.levels}}
@@ -210,7 +224,7 @@ def channels(run: RunData) -> dict[str, tuple[str, dict, list[bytes]]]:
         cons: dict[str, Any] = {}
         for lv in run.constraints:
             i = lv.index
-            c: dict[str, Any] = {"level": i + 1, "activation": _Col(run.gate[:, i]), "n_des": _Col(1.0 - run.gate[:, i]),
+            c: dict[str, Any] = {"level": lv.level, "activation": _Col(run.gate[:, i]), "n_des": _Col(1.0 - run.gate[:, i]),
                                  "z": _Col(run.z[:, i])}
             if i in dist:
                 c["distance"] = _Col(dist[i])
@@ -246,14 +260,33 @@ def write_mcap(run: RunData, path: Path) -> Path:
         with open(tmp, "wb") as f:
             w = Writer(f, compression=CompressionType.ZSTD)
             w.start(profile="", library=f"nscli {__version__}")
+            doc = run.doc or {}
             w.add_metadata("nscli", {"scenario": run.name, "method": run.method, "robot": run.scenario.robot.name,
                                      "joints": ",".join(run.joints), "levels": ",".join(lv.name for lv in run.levels),
-                                     "time": "log_time = simulation time [ns]"})
+                                     "run_id": str(doc.get("run_id") or ""),
+                                     "time": "log_time = publish_time = simulation time [ns] since the first step "
+                                             "(not wall-clock time)"})
             cids: dict[str, int] = {}
+            schemas: dict[str, int] = {}
+
+            def channel(topic: str, name: str, schema) -> None:
+                if name not in schemas:
+                    text = schema if isinstance(schema, str) else json.dumps(schema)
+                    schemas[name] = w.register_schema(name=name, encoding="jsonschema", data=text.encode())
+                cids[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=schemas[name])
+
             for topic, (name, schema, _) in per_step.items():
-                sid = w.register_schema(name=name, encoding="jsonschema", data=json.dumps(schema).encode())
-                cids[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-            doc = run.doc or {}
+                channel(topic, name, schema)
+            # at t = 0: the URDF (Foxglove's URDF layer can take it from a topic) and the scene: the robot's
+            # meshes and collision bodies locked to their link frames, the obstacles locked to theirs
+            channel("/robot_description", "std_msgs/String", ROBOT_DESCRIPTION_SCHEMA)
+            w.add_message(channel_id=cids["/robot_description"], log_time=0, publish_time=0, sequence=0,
+                          data=json.dumps({"data": fg.urdf_text(run.scenario.robot)}).encode())
+            channel("/scene", "foxglove.SceneUpdate", fg.official_schema("foxglove.SceneUpdate"))
+            zero = {"sec": 0, "nsec": 0}
+            scene = fg.robot_entities(run.scenario.robot, zero) + fg.obstacle_entities(run.scenario, zero)
+            w.add_message(channel_id=cids["/scene"], log_time=0, publish_time=0, sequence=0,
+                          data=fg.scene_update(scene))
             once = {
                 "/scenario": ("nscli.Scenario", 0, {"scenario": run.name, "method": run.method,
                                                      "resolved_scenario": doc.get("resolved_scenario")}),
@@ -262,10 +295,7 @@ def write_mcap(run: RunData, path: Path) -> Path:
                               "timing": doc.get("timing")}),
             }
             for topic, (name, _, payload) in once.items():
-                payload = _json_clean(payload)
-                sid = w.register_schema(name=name, encoding="jsonschema",
-                                        data=json.dumps(_titled(name, payload)).encode())
-                cids[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+                channel(topic, name, _titled(name, _json_clean(payload)))
             w.add_message(channel_id=cids["/scenario"], log_time=0, publish_time=0, sequence=0,
                           data=json.dumps(_json_clean(once["/scenario"][2]), allow_nan=False).encode())
             # interleave per-step channels in time order (readers need not sort)
