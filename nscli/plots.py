@@ -187,7 +187,8 @@ def fig_torques(runs: list[RunData]):
             ax.set_title(note, fontsize=9, loc="right", color="0.3")
         ax.set_ylabel(f"τ [{r.torque_unit}]")
         ax.grid(alpha=0.3)
-        ax.legend(title="joint", fontsize=8, title_fontsize=8, loc="best", ncol=min(len(r.joints), 4))
+        ax.legend(title="joint", fontsize=7, title_fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0),
+                  borderaxespad=0.0, ncol=1 if len(r.joints) <= 8 else 2)  # beside the panel, never over the curves
     axes[-1].set_xlabel("time t [s]")
     fig.suptitle(_title(runs, "commanded joint torques (cf. 2012 Fig. 7)" + _shade_note(runs)))
     return fig
@@ -195,7 +196,8 @@ def fig_torques(runs: list[RunData]):
 
 def _leak_levels(first: RunData) -> list[Level]:
     """Levels that have lower levels below them (constraints first, they are the 2012 case)."""
-    lv = [x for x in first.levels if x.index < len(first.levels) - 1]
+    lowest = max((x.level for x in first.levels), default=0)
+    lv = [x for x in first.levels if x.level < lowest]
     return sorted(lv, key=lambda x: (not x.constraint, x.index))
 
 
@@ -222,8 +224,8 @@ def fig_leak(runs: list[RunData]):
                 tw.tick_params(labelsize=7, colors="0.35")
         fu = lv.force_unit if lv.force_unit and lv.force_unit != "-" else "force units of z"
         xu = lv.unit if lv.unit and lv.unit != "-" else "units of z"
-        row[0].set_ylabel(f"{lv.label}\n|J⁺ᵀ Σ_(l>{lv.index + 1}) τ_l| [{fu}]")
-        row[1].set_ylabel(f"|J M⁻¹ Σ_(l>{lv.index + 1}) τ_l| [{xu}/s²]")
+        row[0].set_ylabel(f"{lv.label}\n|J⁺ᵀ Σ_(l>{lv.level}) τ_l| [{fu}]")
+        row[1].set_ylabel(f"|J M⁻¹ Σ_(l>{lv.level}) τ_l| [{xu}/s²]")
         for ax in row:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="best")
@@ -305,7 +307,8 @@ def _comparison_bars(first: RunData) -> list[tuple[str, str, str]]:
     """(flattened metric key, label, unit) shown as bars."""
     bars = [("torque_jump_max", "max torque jump per step", first.torque_unit),
             ("projected_torque_rate_max", "max projected torque rate", f"{first.torque_unit}/s")]
-    top = next((lv for lv in first.levels if lv.index < len(first.levels) - 1), None)
+    lowest = max((lv.level for lv in first.levels), default=0)
+    top = next((lv for lv in first.levels if lv.level < lowest), None)
     if top is not None:
         xu = top.unit if top.unit and top.unit != "-" else "units of z"
         bars.append((f"levels.{top.name}.priority_leak_max", f"{top.label}: priority leak max", f"{xu}/s²"))
@@ -333,7 +336,8 @@ def fig_comparison(runs: list[RunData]):
         ax.set_title(lab, fontsize=10, loc="left")
         ax.set_ylabel(f"τ [{r.torque_unit}]")
         ax.grid(alpha=0.3)
-        ax.legend(title="joint", fontsize=8, title_fontsize=8, loc="best", ncol=min(len(r.joints), 4))
+        ax.legend(title="joint", fontsize=7, title_fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0),
+                  borderaxespad=0.0, ncol=1 if len(r.joints) <= 8 else 2)  # beside the panel, never over the curves
     tax[-1].set_xlabel("time t [s]")
     left.suptitle("commanded joint torques" + _shade_note(runs), fontsize=11)
     bax = right.subplots(len(bars), 1, squeeze=False)[:, 0]

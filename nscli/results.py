@@ -14,6 +14,7 @@ import os
 import platform
 import subprocess
 import tempfile
+import uuid
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -131,6 +132,7 @@ def summary(res: RunResult, git: bool = True) -> dict[str, Any]:
         "scenario_file": Path(sc.file).name,
         "method": sc.method,
         "robot": sc.robot.name,
+        "run_id": uuid.uuid4().hex,  # names this run's artifacts (recordings carry it; `nscli view` compares)
         "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "host": {"name": platform.node(), "machine": platform.machine(), "python": platform.python_version(),
                  "system": platform.system()},

@@ -77,6 +77,10 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
             with prog.phase(f"writing {rpath.name}"):
                 write_rrd(runs, rpath)
             written.append(str(rpath))
+        else:
+            from ..recording.artifacts import remove_stale_comparison
+
+            written += [f"removed {p} (written by an earlier compare)" for p in remove_stale_comparison(out / name, set())]
         if figure:
             from ..plots import plot_comparison
 
@@ -92,6 +96,6 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     atomic_write(path, frame.to_csv(index=False).encode())
     con.print(f"wrote {path}")
     for w in written:
-        con.print(f"wrote {w}")
+        con.print(w if w.startswith("removed ") else f"wrote {w}")
     if diverged:
         raise SystemExit(EXIT_DIVERGED)

@@ -50,7 +50,12 @@ def check_single(value: str | None, name: str, runs: int) -> None:
 
 def export_run(res, doc: dict, folder: Path, rerun: str | None, mcap: str | None, prog) -> list[str]:
     """Write the requested exports of one run; returns 'wrote ...' lines with their times."""
+    from ..recording.artifacts import remove_stale
+
     lines: list[str] = []
+    keep = {p for p in (target(rerun, folder, RERUN_FILE), target(mcap, folder, MCAP_FILE)) if p is not None}
+    for p in remove_stale(folder, keep):  # an earlier run's recordings must not sit beside this run's metrics
+        lines.append(f"removed {p} (written by an earlier run)")
     if rerun is None and mcap is None:
         return lines
     data = RunData.from_result(res, doc)

@@ -82,6 +82,14 @@ def view_cmd(target: Path, make: bool, no_viewer: bool) -> None:
       nscli view results/runs/planar3_singularity/continuous
     """
     path = _make(target) if make and target.is_dir() else find_file(target)
+    from ..recording.artifacts import mismatch
+
+    stale = mismatch(path)
+    if stale:
+        where = path.parent
+        raise NscliError(f"{path}: stale recording: {stale}, so it shows another run than the metrics. "
+                         f"Rebuild it from this run's time series with `nscli view {where} --make`, or run again "
+                         "with --rerun/--mcap.")
     cmd = None if no_viewer else viewer_command(path)
     if cmd is not None:
         try:

@@ -41,10 +41,16 @@ class Level:
     activation: Activation | None
     unit: str  # of x_i or z (error, z)
     force_unit: str  # of F_i (leak_force)
+    number: int = 0  # priority level (1 = highest); tasks with `level: N` share one (0: index + 1)
+
+    @property
+    def level(self) -> int:
+        """The priority level as the run table and metrics.json number it (shared levels repeat)."""
+        return self.number or self.index + 1
 
     @property
     def label(self) -> str:
-        return f"L{self.index + 1} {self.name}"
+        return f"L{self.level} {self.name}"
 
 
 @dataclass
@@ -212,6 +218,7 @@ def joint_units(robot) -> list[str]:
 
 def levels_of(sc) -> list[Level]:
     units = joint_units(sc.robot)
+    numbers = list(getattr(sc, "levels", None) or [])
     out = []
     for i, task in enumerate(sc.tasks):
         kind = getattr(task, "kind", "") or type(task).__name__
@@ -224,7 +231,8 @@ def levels_of(sc) -> list[Level]:
             force = " | ".join(sorted({"N" if u == "m" else "Nm" for u in us}, reverse=True))
         else:
             unit, force = "", ""
-        out.append(Level(i, task.name, kind, task.is_constraint, task.activation, unit, force))
+        number = int(numbers[i]) if i < len(numbers) else i + 1
+        out.append(Level(i, task.name, kind, task.is_constraint, task.activation, unit, force, number))
     return out
 
 

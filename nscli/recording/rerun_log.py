@@ -299,7 +299,11 @@ def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
         return
     rec.log(path, arch, static=True)
     R = getattr(ob, "R", np.eye(3))
-    moving = bool(getattr(ob, "moving", False))
+    moving = getattr(ob, "moving", None)
+    if moving is None:  # nscli.world.Obstacle: moving when its position reference changes over the run
+        from .foxglove import is_moving
+
+        moving = is_moving(ob, t)
     if not moving:
         _, p, _ = ob.pose(0.0)
         rec.log(path, rr.Transform3D(translation=np.asarray(p, dtype=float), quaternion=_rot_quat(R)), static=True)
@@ -358,7 +362,7 @@ def blueprint(runs: list[RunData]):
                        per_method("error/**")))
     overview.append(ts("priority leak |J_i M^-1 sum_{l>i} tau_l| [units of x_i / s^2]", per_method("leak/**")))
     overview.append(ts("energies S_i = T_i + V_i [J]", per_method("energy/**")))
-    levels = [ts(f"{lv.label}: projected torque tau_{lv.index + 1} [{tu}]", per_method(f"tau_level/{_part(lv.name)}"))
+    levels = [ts(f"{lv.label}: projected torque tau_{lv.level} [{tu}]", per_method(f"tau_level/{_part(lv.name)}"))
               for lv in first.levels]
     levels.append(ts(f"gravity torque g(q) [{tu}]", per_method("tau/gravity")))
     if first.tau_mu is not None:
@@ -398,8 +402,9 @@ def write_rrd(runs: list[RunData], path: Path, recording_id: str | None = None) 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    created = (runs[0].doc or {}).get("created", "")
-    rid = recording_id or f"{runs[0].name}/{'+'.join(ms)}/{created}"
+    from .artifacts import recording_id as ids_of
+
+    rid = recording_id or ids_of([r.doc or {} for r in runs])  # `nscli view` compares it with metrics.json
     rec = rr.RecordingStream("nscli", recording_id=rid)
     try:
         rec.save(str(tmp), default_blueprint=blueprint(runs))
