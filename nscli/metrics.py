@@ -191,12 +191,27 @@ def _events(res: RunResult, jump: np.ndarray) -> list[dict[str, Any]]:
 
 
 def timing(res: RunResult) -> dict[str, Any]:
-    """Wall-clock numbers (machine dependent, excluded from bitwise comparisons)."""
+    """Wall-clock numbers (machine dependent, excluded from bitwise comparisons).
+
+    ``wall_time_s`` = ``setup_time_s`` (the plant's start, first calls, the level
+    energies after the loop) + ``loop_time_s`` (the steps: state read, controller,
+    PyBullet step). ``realtime_factor`` is dt over the median wall time of one step, so
+    neither the setup nor the first steps' warm-up count (runs of different lengths and
+    the methods of one ``compare`` compare fairly).
+    """
     ns = res.series.step_ns
     sim_t = len(res.series.t) * res.scenario.sim.dt
+    ph = getattr(res.series, "phase_ns", None)
+    step_wall = np.asarray(ph, dtype=np.int64).sum(axis=1) if ph is not None and len(ph) else np.zeros(0)
+    loop_s = float(step_wall.sum()) / 1e9
+    med = float(np.median(step_wall)) / 1e9 if step_wall.size else 0.0
     return {
         "step_time_us_median": _f(np.median(ns) / 1e3) if ns.size else None,
         "step_time_us_p99": _f(np.percentile(ns, 99) / 1e3) if ns.size else None,
+        "step_wall_us_median": _f(med * 1e6) if step_wall.size else None,
         "wall_time_s": res.wall_s,
-        "realtime_factor": _f(sim_t / res.wall_s) if res.wall_s > 0 else None,
+        "loop_time_s": _f(loop_s) if step_wall.size else None,
+        "setup_time_s": _f(max(res.wall_s - loop_s, 0.0)) if step_wall.size else None,
+        "realtime_factor": _f(res.scenario.sim.dt / med) if med > 0 else None,
+        "realtime_factor_overall": _f(sim_t / res.wall_s) if res.wall_s > 0 else None,
     }

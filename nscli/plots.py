@@ -360,6 +360,7 @@ def fig_comparison(runs: list[RunData]):
                     "n/a" if not np.isfinite(x) else f"{x:.3g}", va="center", fontsize=8)
         ax.set_xlim(0, 1.25 * (top if top and np.isfinite(top) and top > 0 else 1.0))
         ax.set_title(f"{label} [{unit}]" if unit else label, fontsize=9)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))  # no overlapping long tick labels
         ax.grid(axis="x", alpha=0.3)
     right.suptitle("metrics", fontsize=11)
     fig.suptitle(_title(runs, "methods compared"), fontsize=12)

@@ -244,3 +244,55 @@ def test_levels_labelled_by_level_number_under_shared_levels(tmp_path):
     ents = read_rrd(d / "recording.rrd")
     names = ents["/continuous/error/tcp"]["static"]["SeriesLines:names"]
     assert names == ["L2 tcp"]
+
+
+def test_rerun_a_and_n_des_differ_units_deduplicated_camera_sees_the_base(panda):
+    from test_recording import read_rrd
+
+    from nscli.recording import RunData
+    from nscli.recording.rerun_log import LEGEND_MAX, _units, camera
+
+    d, _, _ = panda
+    ents = read_rrd(d / "recording.rrd")
+    a = ents["/continuous/activation/table_avoidance"]["static"]
+    n = ents["/continuous/n_des/table_avoidance"]["static"]
+    assert a["SeriesLines:names"] != n["SeriesLines:names"]
+    assert a["SeriesLines:colors"] != n["SeriesLines:colors"]
+    assert _units("m | rad", "rad") == "m | rad"
+    run = RunData.from_dir(d)
+    eye, target = camera(run)
+    # the base (world origin) and the table lie in front of the eye, within the default 3D view's cone
+    import numpy as np
+
+    look = np.subtract(target, eye)
+    look /= np.linalg.norm(look)
+    for p in ([0.0, 0.0, 0.0], [0.45, 0.0, 0.147]):
+        v = np.subtract(p, eye)
+        assert np.dot(v, look) / np.linalg.norm(v) > np.cos(np.radians(30)), p
+    assert LEGEND_MAX < 3 * 7  # a comparison's 21 torque series get no legend over the plot
+
+
+def test_timing_setup_and_loop_apart(panda):
+    _, ts, doc = panda
+    tm = doc["timing"]
+    assert tm["setup_time_s"] + tm["loop_time_s"] == pytest.approx(tm["wall_time_s"], rel=1e-6, abs=1e-6)
+    assert tm["realtime_factor"] == pytest.approx(1e-3 / (tm["step_wall_us_median"] * 1e-6), rel=1e-9)
+    assert tm["step_wall_us_median"] >= tm["step_time_us_median"]  # the whole step includes the controller
+
+
+def test_compare_rows_z_max_and_both_leaks_where_they_differ():
+    from nscli import comparison
+
+    levels = {"wall": {"level": 1}, "pull": {"level": 2}}
+    flats = [{"levels.wall.priority_leak_max": 17.0, "levels.wall.priority_leak_max_full": 1e-15,
+              "levels.wall.z_min": 0.1, "levels.wall.z_max": 0.9,
+              "levels.pull.priority_leak_max": 0.0, "levels.pull.priority_leak_max_full": 0.0},
+             {"levels.wall.priority_leak_max": 42.0, "levels.wall.priority_leak_max_full": 2e-15,
+              "levels.pull.priority_leak_max": 0.0, "levels.pull.priority_leak_max_full": 0.0}]
+    keys = comparison.keys(flats, levels)
+    assert "levels.wall.z_max" in keys and "levels.wall.z_min" in keys
+    assert "levels.wall.priority_leak_max_full" in keys  # differs from the overall leak: both shown
+    assert "levels.pull.priority_leak_max_full" not in keys  # equal: one row says it
+    assert comparison.label("levels.wall.priority_leak_max", levels) == "L1 wall: priority_leak_max (all steps)"
+    assert comparison.label("levels.wall.priority_leak_max_full", levels) == \
+        "L1 wall: priority_leak_max_full (fully active)"

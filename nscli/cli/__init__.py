@@ -18,6 +18,7 @@ from .check import check_cmd
 from .compare import compare_cmd
 from .listing import list_cmd
 from .plot import plot_cmd
+from .report_page import report_cmd
 from .run import run_cmd
 from .sweep import sweep_cmd
 from .validate import validate_cmd
@@ -77,6 +78,7 @@ for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd, plot_cmd, view_cmd):
 main.add_command(sweep_cmd)
 main.add_command(check_cmd)
 main.add_command(bench_cmd)
+main.add_command(report_cmd)
 
 
 def entry() -> None:  # pragma: no cover - console script

@@ -17,12 +17,6 @@ from .options import duration_option, out_option, parse_methods
 from .progress import RunProgress
 from .run import EXIT_DIVERGED, overrides
 
-KEYS = ["torque_jump_max", "torque_rate_max", "torque_rate_violations", "projected_torque_rate_max",
-        "feasibility_ratio_min", "tau_mu_power_max"]
-LEVEL_KEYS = ["priority_leak_max", "priority_leak_max_full", "priority_leak_force_max_full", "error_final",
-              "error_rms", "settling_time", "activation_switches", "time_full", "z_min"]
-
-
 @click.command("compare")
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--methods", callback=parse_methods, default=None,
@@ -86,11 +80,11 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
 
             with prog.phase("drawing comparison figure"):
                 written += [str(p) for p in plot_comparison(runs, out / name)]
-    keys = [k for k in KEYS if any(k in flat[m] for m in methods)]
-    for task in loaded[0].tasks:
-        keys += [f"levels.{task.name}.{k}" for k in LEVEL_KEYS if any(f"levels.{task.name}.{k}" in flat[m] for m in methods)]
-    keys += ["timing.step_time_us_median", "timing.realtime_factor"]
-    con.print(report.compare_table(name, methods, flat, keys))
+    from .. import comparison
+
+    levels = runs[0].doc["metrics"]["levels"] if runs and runs[0].doc else {}
+    keys = comparison.keys([flat[m] for m in methods], levels)
+    con.print(report.compare_table(name, methods, flat, keys, {k: comparison.label(k, levels) for k in keys}))
     frame = pd.DataFrame([{"method": m, **flat[m]} for m in methods])
     path = out / name / "comparison.csv"
     atomic_write(path, frame.to_csv(index=False).encode())

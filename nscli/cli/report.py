@@ -1,4 +1,4 @@
-"""Terminal output: compact tables of metrics."""
+"""Terminal output: compact tables of metrics (the HTML page of ``nscli report`` is :mod:`nscli.report_page`)."""
 
 from __future__ import annotations
 
@@ -64,18 +64,21 @@ def run_table(doc: dict[str, Any]) -> Table:
             if key in lv:
                 t.add_row(f"L{lv['level']} {name}: {key}" + (f" [{unit}]" if unit else ""), fmt(lv[key]))
     t.add_row("step_time_us_median", fmt(tm["step_time_us_median"]))
-    t.add_row("realtime_factor", fmt(tm["realtime_factor"]))
+    t.add_row("realtime_factor (dt / median step)", fmt(tm["realtime_factor"]))
+    if "loop_time_s" in tm:
+        t.add_row("wall time: setup + loop [s]", f"{fmt(tm['setup_time_s'])} + {fmt(tm['loop_time_s'])}")
     return t
 
 
-def compare_table(scenario: str, methods: list[str], flat: dict[str, dict[str, Any]], keys: list[str]) -> Table:
+def compare_table(scenario: str, methods: list[str], flat: dict[str, dict[str, Any]], keys: list[str],
+                  labels: dict[str, str] | None = None) -> Table:
     t = Table(title=f"{scenario}: methods side by side (ratio to {methods[0]})", title_justify="left")
     t.add_column("metric")
     for m in methods:
         t.add_column(m, justify="right")
     base = methods[0]
     for key in keys:
-        row = [key]
+        row = [(labels or {}).get(key, key)]
         b = flat[base].get(key)
         for m in methods:
             v = flat[m].get(key)

@@ -101,13 +101,18 @@ class _Writer:
         colors = _palette(len(names), self.index, self.m)
         self.rec.log(path, rr.SeriesLines(names=[self.label(n) for n in names], colors=colors), static=True)
 
-    def level_scalar(self, group: str, values: np.ndarray, lv) -> None:
+    def level_scalar(self, group: str, values: np.ndarray, lv, prefix: str = "", light: bool = False) -> None:
+        """One scalar of a level; ``prefix`` names the quantity where panels mix two (a, N_des),
+        ``light`` draws it in a lighter, thinner line of the level's colour."""
         rr = self.rr
         path = f"/{self.m}/{group}/{_part(lv.name)}"
         self.rec.send_columns(path, indexes=self.times,
                               columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
         color = _palette(len(self.run.levels), self.index, self.m)[lv.index]
-        self.rec.log(path, rr.SeriesLines(names=[self.label(lv.label)], colors=[color]), static=True)
+        if light:
+            color = [int(c + (255 - c) * 0.55) for c in color[:3]] + [255]
+        self.rec.log(path, rr.SeriesLines(names=[self.label(prefix + lv.label)], colors=[color],
+                                          widths=[1.0 if light else 2.0]), static=True)
 
     # --- 3D --------------------------------------------------------------------------
 
@@ -203,8 +208,8 @@ class _Writer:
             self.level_scalar("leak_force", run.leak_force[:, i], lv)
             self.level_scalar("energy", run.energy[:, i] if not lv.constraint else run.potential[:, i], lv)
             if lv.constraint:
-                self.level_scalar("activation", run.gate[:, i], lv)
-                self.level_scalar("n_des", 1.0 - run.gate[:, i], lv)
+                self.level_scalar("activation", run.gate[:, i], lv, "a: ")
+                self.level_scalar("n_des", 1.0 - run.gate[:, i], lv, "N_des: ", light=True)
                 self.level_scalar("z", run.z[:, i], lv)
         for i, d in run.distances().items():
             self.level_scalar("distance", d, run.levels[i])
@@ -334,6 +339,40 @@ def _summary_markdown(run: RunData) -> str:
 
 # --- blueprint ---------------------------------------------------------------------------
 
+#: a panel's legend shows when it has at most this many series (more would cover the plot)
+LEGEND_MAX = 8
+
+
+def _units(*groups: str) -> str:
+    """' | '-joined distinct units ("m | rad" and "rad" -> "m | rad"), in first-seen order."""
+    out: list[str] = []
+    for g in groups:
+        for u in str(g).split(" | "):
+            if u and u not in out:
+                out.append(u)
+    return " | ".join(out)
+
+
+def camera(run: RunData) -> tuple[list[float], list[float]]:
+    """(eye position, look target) that frame the robot at its first posture and the obstacles."""
+    from .data import link_poses
+
+    q = run.q[:1] if len(run.q) else np.asarray(run.scenario.q0, dtype=float)[None]
+    _, pos, _ = link_poses(run.scenario.robot, q)
+    pts = [pos[0]]
+    for ob in obstacles_of(run.scenario):
+        try:
+            pts.append(np.asarray(ob.pose(0.0)[1], dtype=float)[None])
+        except Exception:  # an obstacle without a pose: not framed
+            continue
+    pts = np.vstack(pts)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    center = 0.5 * (lo + hi)
+    extent = max(float(np.max(hi - lo)), 0.5)
+    eye = center + extent * np.array([1.4, -1.6, 0.9])
+    return eye.tolist(), center.tolist()
+
+
 def blueprint(runs: list[RunData]):
     """3D view(s) beside grouped time-series panels (the methods overlaid in each)."""
     import rerun.blueprint as rrb
@@ -341,41 +380,47 @@ def blueprint(runs: list[RunData]):
     first = runs[0]
     ms = [r.method for r in runs]
     tu = first.torque_unit
+    nj, nl = len(first.joints), len(first.levels)
 
-    def ts(name: str, paths: list[str]):
-        return rrb.TimeSeriesView(name=name, origin="/", contents=paths)
+    def ts(name: str, paths: list[str], series: int):
+        """A panel; its legend (top right) only when it has few enough series not to cover the curves."""
+        legend = rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=series * len(ms) <= LEGEND_MAX)
+        return rrb.TimeSeriesView(name=name, origin="/", contents=paths, plot_legend=legend)
 
     def per_method(sub: str) -> list[str]:
         return [f"/{m}/{sub}" for m in ms]
 
     con = first.constraints
-    overview = [ts(f"commanded torque [{tu}]", per_method("tau/cmd"))]
+    overview = [ts(f"commanded torque [{tu}]", per_method("tau/cmd"), nj)]
     if con:
-        overview.append(ts("constraint activation a and N_des = 1 - a [-]",
-                           per_method("activation/**") + per_method("n_des/**")))
-        units = sorted({lv.unit for lv in con})
-        overview.append(ts(f"activation variable z [{' | '.join(units)}]", per_method("z/**")))
+        overview.append(ts("constraint activation a (dark) and N_des = 1 - a (light) [-]",
+                           per_method("activation/**") + per_method("n_des/**"), 2 * len(con)))
+        overview.append(ts(f"activation variable z [{_units(*(lv.unit for lv in con))}]", per_method("z/**"), len(con)))
         if first.distances():
-            overview.append(ts("distance (true minimum) [m]", per_method("distance/**")))
-    reg_units = sorted({lv.unit for lv in first.regular})
-    overview.append(ts(f"task error |x - x_d| [{' | '.join(reg_units)}] (constraints: z past start)",
-                       per_method("error/**")))
-    overview.append(ts("priority leak |J_i M^-1 sum_{l>i} tau_l| [units of x_i / s^2]", per_method("leak/**")))
-    overview.append(ts("energies S_i = T_i + V_i [J]", per_method("energy/**")))
-    levels = [ts(f"{lv.label}: projected torque tau_{lv.level} [{tu}]", per_method(f"tau_level/{_part(lv.name)}"))
+            overview.append(ts("distance (true minimum) [m]", per_method("distance/**"), len(first.distances())))
+    overview.append(ts(f"task error |x - x_d| [{_units(*(lv.unit for lv in first.regular))}] (constraints: z past "
+                       "start)", per_method("error/**"), nl))
+    overview.append(ts("priority leak |J_i M^-1 sum_{l>i} tau_l| [units of x_i / s^2]", per_method("leak/**"), nl))
+    overview.append(ts("energies S_i = T_i + V_i [J]", per_method("energy/**"), nl))
+    levels = [ts(f"{lv.label}: projected torque tau_{lv.level} [{tu}]", per_method(f"tau_level/{_part(lv.name)}"), nj)
               for lv in first.levels]
-    levels.append(ts(f"gravity torque g(q) [{tu}]", per_method("tau/gravity")))
+    levels.append(ts(f"gravity torque g(q) [{tu}]", per_method("tau/gravity"), nj))
     if first.tau_mu is not None:
-        levels.append(ts(f"tau_mu (2013 eq. (22)) [{tu}]", per_method("tau/mu")))
-    joints = [ts("joint positions q [rad | m]", per_method("q")), ts("joint velocities q' [rad/s | m/s]", per_method("qd")),
-              ts("leak force |J_i^+T sum_{l>i} tau_l| [N | Nm]", per_method("leak_force/**")),
-              ts("controller step [us]", per_method("step_time_us"))]
+        levels.append(ts(f"tau_mu (2013 eq. (22)) [{tu}]", per_method("tau/mu"), nj))
+    ju = _units(*first.joint_units)
+    vu = _units(*(f"{u}/s" for u in first.joint_units))
+    joints = [ts(f"joint positions q [{ju}]", per_method("q"), nj), ts(f"joint velocities q' [{vu}]", per_method("qd"), nj),
+              ts(f"leak force |J_i^+T sum_{{l>i}} tau_l| [{_units(*(lv.force_unit for lv in first.levels))}]",
+                 per_method("leak_force/**"), nl),
+              ts("controller step [us]", per_method("step_time_us"), 1)]
     if first.saturated is not None:
-        joints.append(ts("torque clipped at an effort limit [0/1]", per_method("tau/saturated")))
+        joints.append(ts("torque clipped at an effort limit [0/1]", per_method("tau/saturated"), 1))
     robot = _part(_robot_name(first))
+    eye, target = camera(first)
     # the URDF's collision geometry is logged too, hidden by default (nscli's own collision bodies may differ)
     views3d = [rrb.Spatial3DView(name=f"{m}: robot", origin=f"/{m}",
-                                 contents=["$origin/**", f"- /{m}/summary", f"- /{m}/{robot}/collision_geometries/**"])
+                                 contents=["$origin/**", f"- /{m}/summary", f"- /{m}/{robot}/collision_geometries/**"],
+                                 eye_controls=rrb.EyeControls3D(position=eye, look_target=target, eye_up=[0, 0, 1]))
                for m in ms]
     left = views3d[0] if len(views3d) == 1 else rrb.Vertical(*views3d)
     docs = [rrb.TextDocumentView(name=f"{m}: metrics", origin=f"/{m}/summary") for m in ms]
