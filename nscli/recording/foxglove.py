@@ -37,6 +37,9 @@ ROBOT_COLOR = {"r": 0.75, "g": 0.75, "b": 0.78, "a": 1.0}
 COLLISION_COLOR = {"r": 0.95, "g": 0.55, "b": 0.1, "a": 0.35}
 OBSTACLE_COLOR = {"r": 0.59, "g": 0.61, "b": 0.67, "a": 0.65}
 ZERO_DURATION = {"sec": 0, "nsec": 0}
+#: raw bytes of URDF meshes embedded per log; past it meshes are referenced by their URDF URI
+#: (``package://...``, which Foxglove's desktop app resolves through ROS_PACKAGE_PATH)
+MESH_BUDGET = 16_000_000
 
 
 @lru_cache(maxsize=None)
@@ -202,42 +205,98 @@ def _rot_z_to(z: np.ndarray) -> np.ndarray:
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def mesh_model(path: Path, at: dict, scale, color: dict) -> dict | None:
-    """A ModelPrimitive with the mesh file embedded (None if unreadable or of an unknown type)."""
+def mesh_model(path: Path, at: dict, scale, color: dict, url: str = "") -> dict | None:
+    """A ModelPrimitive with the mesh file embedded, or (``url`` given) referencing ``url``.
+
+    None if the file is unreadable or of a type Foxglove does not load."""
     media = MEDIA_TYPES.get(path.suffix.lower())
+    if media is None:
+        return None
+    if url:
+        return {"pose": at, "scale": _vec(scale), "color": color, "override_color": False, "url": url,
+                "media_type": media, "data": ""}
     try:
-        raw = path.read_bytes() if media else None
+        raw = path.read_bytes()
     except OSError:
-        raw = None
-    if raw is None:
         return None
     return {"pose": at, "scale": _vec(scale), "color": color, "override_color": False, "url": "",
             "media_type": media, "data": base64.b64encode(raw).decode()}
 
 
-def robot_entities(robot, stamp: dict) -> list[dict]:
-    """Visual meshes (one entity per link) and collision bodies (``collision/<link>``), link-locked."""
-    import pinocchio as pin
+def _floats(text: str | None, n: int, default: float = 0.0) -> list[float]:
+    vals = [float(x) for x in (text or "").split()]
+    return vals if len(vals) == n else [default] * n
 
+
+def _resolve(uri: str, urdf: Path) -> Path:
+    """A URDF mesh filename: ``package://`` against example-robot-data's share folder, else relative to the URDF."""
     from ..robot import _package_root
 
-    full = pin.buildModelFromUrdf(str(robot.spec.urdf))
+    if uri.startswith("package://"):
+        return _package_root() / uri[len("package://"):]
+    if uri.startswith("file://"):
+        return Path(uri[len("file://"):])
+    return (urdf.parent / uri) if not Path(uri).is_absolute() else Path(uri)
+
+
+def visual_entities(robot, stamp: dict) -> list[dict]:
+    """One entity per URDF link with its ``<visual>`` geometry (meshes embedded, primitives), link-locked.
+
+    Read from the URDF itself (no mesh is parsed here: the files are embedded as they are)."""
+    import xml.etree.ElementTree as ET
+
+    import pinocchio as pin
+
+    from .. import geometry as g
+
+    urdf = Path(robot.spec.urdf)
     try:
-        vis = pin.buildGeomFromUrdf(full, str(robot.spec.urdf), pin.VISUAL, package_dirs=[str(_package_root())])
-    except Exception:  # meshes missing: the collision bodies still show
-        vis = None
-    links: dict[str, dict] = {}
-    if vis is not None:
-        for go in vis.geometryObjects:
-            fr = full.frames[go.parentFrame]
-            rel = fr.placement.inverse() * go.placement
-            mesh = getattr(go, "meshPath", "")
-            if not mesh:
+        root = ET.parse(urdf).getroot()
+    except (OSError, ET.ParseError):
+        return []
+    out = []
+    budget = MESH_BUDGET
+    for link in root.iter("link"):
+        prims: dict[str, list] = {}
+        for vis in link.iter("visual"):
+            org = vis.find("origin")
+            xyz = _floats(org.get("xyz") if org is not None else None, 3)
+            rpy = _floats(org.get("rpy") if org is not None else None, 3)
+            at = _se3_pose(pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz)))
+            geo = vis.find("geometry")
+            if geo is None or len(geo) == 0:
                 continue
-            model = mesh_model(Path(mesh), _se3_pose(rel), np.asarray(go.meshScale, dtype=float), ROBOT_COLOR)
-            if model is not None:
-                links.setdefault(fr.name, {"models": []})["models"].append(model)
-    out = [entity(link, f"robot/{link}", stamp, **prims) for link, prims in links.items()]
+            shape, el = None, geo[0]
+            if el.tag == "mesh":
+                uri, path = el.get("filename", ""), _resolve(el.get("filename", ""), urdf)
+                size = path.stat().st_size if path.is_file() else 0
+                embed = size <= budget
+                budget -= size if embed else 0
+                model = mesh_model(path, at, _floats(el.get("scale"), 3, 1.0), ROBOT_COLOR,
+                                   "" if embed else (uri if "://" in uri else path.resolve().as_uri()))
+                if model is not None:
+                    prims.setdefault("models", []).append(model)
+                continue
+            if el.tag == "box":
+                shape = g.Shape("box", half=tuple(0.5 * v for v in _floats(el.get("size"), 3)))
+            elif el.tag == "cylinder":
+                r, h = float(el.get("radius", 0)), float(el.get("length", 0))
+                shape = g.Shape("cylinder", half=(r, r, 0.5 * h))
+            elif el.tag == "sphere":
+                shape = g.sphere(float(el.get("radius", 0)))
+            if shape is not None:
+                for key, items in shape_primitives(shape, at, ROBOT_COLOR).items():
+                    prims.setdefault(key, []).extend(items)
+        if prims:
+            out.append(entity(link.get("name", ""), f"robot/{link.get('name', '')}", stamp, **prims))
+    return out
+
+
+def robot_entities(robot, stamp: dict) -> list[dict]:
+    """Visual geometry (one entity per link) and collision bodies (``collision/<link>``), link-locked."""
+    import pinocchio as pin
+
+    out = visual_entities(robot, stamp)
     m = robot.model
     coll: dict[str, dict] = {}
     for body in getattr(robot, "bodies", []):
