@@ -172,6 +172,10 @@ TIMING: dict[str, Tolerance] = {
     "step_time_us_p99": _tol("lower", 0.5, 0.0, ignore=True),
     "wall_time_s": _tol("lower", 0.5, 0.0, ignore=True),
     "realtime_factor": _tol("higher", 0.5, 0.0, ignore=True),
+    "step_wall_us_median": _tol("lower", 0.5, 0.0, ignore=True),
+    "loop_time_s": _tol("lower", 0.5, 0.0, ignore=True),
+    "setup_time_s": _tol("lower", 0.5, 0.0, ignore=True),
+    "realtime_factor_overall": _tol("higher", 0.5, 0.0, ignore=True),
 }
 UNKNOWN = _tol("either", PHYSICS_REL, 1e-12)
 STRUCTURAL = {"steps", "level", "kind"}
