@@ -21,15 +21,12 @@ import datetime as _dt
 import fnmatch
 import json
 import math
-import multiprocessing
 import os
 import platform
 import re
 import time
-import traceback
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -38,6 +35,19 @@ import yaml
 
 from . import __version__
 from .errors import NscliError, did_you_mean
+from .jobs import (
+    FAILED,
+    Engine,
+    Job,
+    Lost,
+    Outcome,
+    PoolEngine,
+    SerialEngine,
+    kernel_mode_here,
+    method_override,
+    run_ordered,
+)
+from .jobs import execute as execute_job
 from .metrics import flatten
 
 SUITE_SCHEMA = 1
@@ -268,10 +278,10 @@ class RunSpec:
     def key(self) -> str:
         return f"{self.id}/{self.method}"
 
-    def scenario_overrides(self) -> dict[str, Any]:
-        o = dict(self.overrides)
-        o["projector.method"] = self.method
-        return o
+    def job(self) -> Job:
+        """The simulation of this (run, method): the entry's `set`, then the method."""
+        return Job(self.key, self.scenario_file, (*self.overrides, method_override(self.method)),
+                   error=self.load_error, kernels=kernel_mode_here())
 
 
 @dataclass(frozen=True)
@@ -470,59 +480,24 @@ def _check_metric_key(f: str, path: str, key: str, sc: Any) -> None:
 # --------------------------------------------------------------------------- running
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """What a run produced: its summary document, or why it could not run."""
-
-    key: str
-    doc: dict[str, Any] | None  # nscli.results.summary() of the run
-    error: str | None  # could not run: invalid scenario, divergence, crash
-    detail: str | None  # traceback of an unexpected exception
-    wall_s: float
-
-
 def execute(spec: RunSpec) -> Outcome:
-    """Load and simulate one run (module level: picklable for worker processes)."""
-    from .results import summary
-    from .runner import simulate
-    from .scenario import load_scenario
+    """Load and simulate one run (in this process; :func:`run_all` for several)."""
+    return execute_job(spec.job())
 
-    t0 = time.perf_counter()
-    if spec.load_error:
-        return Outcome(spec.key, None, spec.load_error, None, 0.0)
-    try:
-        res = simulate(load_scenario(spec.scenario_file, spec.scenario_overrides()))
-        doc = summary(res)
-    except NscliError as exc:
-        return Outcome(spec.key, None, str(exc), None, time.perf_counter() - t0)
-    except Exception as exc:  # a crash of one run must not hide the others
-        return Outcome(spec.key, None, f"{type(exc).__name__}: {exc}", traceback.format_exc(), time.perf_counter() - t0)
-    wall = time.perf_counter() - t0
-    if res.diverged:
-        return Outcome(spec.key, doc, f"diverged at t = {res.diverged_at:.3f} s: {res.diverged_reason}", None, wall)
-    return Outcome(spec.key, doc, None, None, wall)
+
+def _as_outcome(o: Outcome | Lost) -> Outcome:
+    """A job the pool lost (a worker died) is a run that could not run."""
+    return o if isinstance(o, Outcome) else Outcome(o.key, FAILED, f"lost: {o.reason}", 0.0, None)
 
 
 def run_all(specs: Sequence[RunSpec], jobs: int = 1,
             progress: Callable[[Outcome], None] | None = None) -> list[Outcome]:
-    """Execute ``specs`` in order, or in ``jobs`` worker processes (spawned: each run
-    starts from a fresh interpreter state either way, so the results are identical)."""
-    if jobs <= 1 or len(specs) <= 1:
-        out = []
-        for s in specs:
-            out.append(execute(s))
-            if progress:
-                progress(out[-1])
-        return out
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(jobs, len(specs)), mp_context=ctx) as pool:
-        futures = [pool.submit(execute, s) for s in specs]
-        out = []
-        for fut in futures:
-            out.append(fut.result())
-            if progress:
-                progress(out[-1])
-        return out
+    """Execute ``specs`` in this process, or on a pool of ``jobs`` worker processes
+    (:mod:`nscli.jobs`, the job runner ``nscli sweep`` uses too); the outcomes in spec
+    order, identical either way."""
+    engine: Engine = SerialEngine() if jobs <= 1 or len(specs) <= 1 else PoolEngine(jobs)
+    tick = (lambda o: progress(_as_outcome(o))) if progress else None
+    return [_as_outcome(o) for o in run_ordered([s.job() for s in specs], engine, tick)]
 
 
 # --------------------------------------------------------------------------- baselines

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from ..jobs import method_override
 from ..results import run_dir, write_run
 from ..scenario import load_scenario
 from . import report
@@ -19,7 +20,8 @@ EXIT_DIVERGED = 3
 def overrides(method: str | None, duration: float | None) -> dict:
     o: dict = {}
     if method:
-        o["projector.method"] = method
+        key, value = method_override(method)
+        o[key] = value
     if duration:
         o["sim.duration"] = duration
     return o

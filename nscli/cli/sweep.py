@@ -1,7 +1,7 @@
 """``nscli sweep``: parameter grids and seeded variations over scenarios and methods.
 
-The logic is in :mod:`nscli.sweep`; this module parses options, picks the engine and
-shows progress.
+The logic is in :mod:`nscli.sweep` (and :mod:`nscli.jobs`, the engines); this module
+parses options, picks the engine and shows progress.
 """
 
 from __future__ import annotations
@@ -55,6 +55,9 @@ def _methods(ctx, param, value: str | None):
               help="Local worker processes; 1 runs in this process. [default: all cores]")
 @click.option("--scheduler", metavar="ADDRESS", default=None,
               help="Run on an existing Dask distributed cluster (tcp://host:8786); needs nscli[sweep].")
+@click.option("--worker-timeout", type=click.FloatRange(min=0, min_open=True), default=60.0, show_default=True,
+              metavar="S", help="With --scheduler: stop (keeping the finished runs) when no Dask worker has been "
+                                "connected for S seconds.")
 @click.option("--name", default=None, help="Sweep name: OUT/<name>/. [default: the sweep file's, else the scenarios']")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=sw.DEFAULT_OUT, show_default=True,
               help="Root folder: OUT/<sweep>/runs/<run-id>/, table.parquet, table.csv, figures/.")
@@ -62,8 +65,8 @@ def _methods(ctx, param, value: str | None):
               help="Override sim.duration [s] (same as --set sim.duration=S).")
 @click.option("--retry-failed", is_flag=True, help="Run again the runs recorded as failed (finished ones are skipped).")
 @click.option("--no-figures", is_flag=True, help="Write the table only.")
-def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, scheduler, name, out, duration,
-              retry_failed, no_figures) -> None:
+def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, scheduler, worker_timeout, name, out,
+              duration, retry_failed, no_figures) -> None:
     """Run every combination of --grid values x methods x seeds over SCENARIO files.
 
     Each run is written to OUT/<sweep>/runs/<run-id>/ as soon as it finishes (run.json
@@ -99,7 +102,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
         name=name,
     )
     if scheduler:
-        engine: sw.Engine = sw.DaskEngine(scheduler)
+        engine: sw.Engine = sw.DaskEngine(scheduler, worker_timeout=worker_timeout)
         where = f"on the Dask scheduler {scheduler}"
     else:
         n = workers or _cores()
@@ -137,6 +140,9 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     except KeyboardInterrupt:
         con.print(f"interrupted: every finished run is kept in {root / 'runs'}; run the same command again to resume")
         raise SystemExit(130) from None
+    except sw.EngineError as exc:
+        raise click.ClickException(f"{exc}; every finished run is kept in {root / 'runs'}; run the same command "
+                                   "again to resume") from None
     finally:
         signal.signal(signal.SIGTERM, previous)
     p = res.progress

@@ -1,0 +1,153 @@
+"""Sweep figures: metric vs swept parameter per method, box plots, time-series curves."""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .. import results
+from ..jobs import OK
+from .design import CurveFigure, SweepDesign
+from .storage import runs_dir
+from .table import metric_columns
+from .values import slug
+
+
+def _save(fig: Any, path: Path) -> Path:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    results.atomic_write(path, buf.getvalue())
+    return path
+
+
+def _log_ok(values: Iterable[float], ratio: float) -> bool:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    return v.size > 1 and bool(np.all(v > 0)) and v.max() / v.min() >= ratio
+
+
+def _yscale(ax: Any, values: Iterable[float]) -> None:
+    """Log when the values span two decades; symlog (linear below the smallest positive
+    value) when some are zero, so that zeros stay visible."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    pos = v[v > 0]
+    if v.size < 2 or np.any(v < 0) or pos.size < 2 or pos.max() / pos.min() < 100:
+        return
+    if pos.size == v.size:
+        ax.set_yscale("log")
+    else:
+        ax.set_yscale("symlog", linthresh=float(pos.min()))
+        ax.set_ylim(bottom=0.0)
+
+
+def make_figures(table: pd.DataFrame, design: SweepDesign, root: Path) -> tuple[list[Path], list[str]]:
+    """figures/vs_<param>.png per numeric grid axis, figures/box.png, and the design's curves."""
+    from matplotlib.figure import Figure  # no pyplot: no global state, Agg canvas
+
+    fdir = root / "figures"
+    files: list[Path] = []
+    warnings: list[str] = []
+    ok = table[table["status"] == OK]
+    not_shown = int((table["status"] != OK).sum())
+    metrics = metric_columns(table, design.figure_metrics)
+    methods = [m for m in design.methods if m in set(ok["method"])]
+    axes = [a.key for a in design.grid if a.key in ok and pd.api.types.is_numeric_dtype(ok[a.key])
+            and ok[a.key].nunique() > 1]
+    note = f" ({not_shown} diverged/failed runs not shown)" if not_shown else ""
+    if metrics and methods:
+        ncol = 2 if len(metrics) > 1 else 1
+        nrow = math.ceil(len(metrics) / ncol)
+        for p in axes:
+            others = [a.key for a in design.grid if a.key != p and a.key in ok and ok[a.key].nunique() > 1]
+            combos = ok[others].drop_duplicates().to_dict("records") if others else [{}]
+            split = len(combos) * len(methods) <= 8
+            fig = Figure(figsize=(6.4 * ncol, 3.2 * nrow + 0.6), layout="constrained")
+            for i, mcol in enumerate(metrics):
+                ax = fig.add_subplot(nrow, ncol, i + 1)
+                for m in methods:
+                    for combo in (combos if split else [{}]):
+                        sel = ok[ok["method"] == m]
+                        for k, v in combo.items():
+                            sel = sel[sel[k] == v]
+                        g = sel.groupby(p)[mcol].agg(["median", "min", "max"]).dropna()
+                        if g.empty:
+                            continue
+                        label = m + "".join(f", {k.split('.')[-1]}={v:g}" if isinstance(v, (int, float)) else f", {v}"
+                                            for k, v in combo.items())
+                        (line,) = ax.plot(g.index, g["median"], marker="o", ms=3, label=label)
+                        if (g["max"] > g["min"]).any():
+                            ax.fill_between(g.index, g["min"], g["max"], color=line.get_color(), alpha=0.2, lw=0)
+                ax.set_xlabel(p)
+                ax.set_ylabel(mcol, fontsize=8)
+                if _log_ok(ok[p], 10):
+                    ax.set_xscale("log")
+                _yscale(ax, ok[mcol])
+                ax.grid(True, alpha=0.3)
+                if i == 0:
+                    ax.legend(fontsize=7)
+            spread = "seeds" if split else "seeds and the other swept parameters"
+            fig.suptitle(f"{design.name}: metrics vs {p} (median, band: min-max over {spread}){note}", fontsize=10)
+            files.append(_save(fig, fdir / f"vs_{slug(p)}.png"))
+        fig = Figure(figsize=(4.2 * ncol, 3.0 * nrow + 0.6), layout="constrained")
+        for i, mcol in enumerate(metrics):
+            ax = fig.add_subplot(nrow, ncol, i + 1)
+            data = [ok.loc[ok["method"] == m, mcol].dropna().to_numpy(dtype=float) for m in methods]
+            ax.boxplot(data, tick_labels=methods)
+            ax.set_title(mcol, fontsize=8)
+            _yscale(ax, np.concatenate(data) if data else [])
+            ax.grid(True, axis="y", alpha=0.3)
+        fig.suptitle(f"{design.name}: distribution per method over {len(ok)} runs{note}", fontsize=10)
+        files.append(_save(fig, fdir / "box.png"))
+    for cv in design.curves:
+        path, warn = _curve_figure(ok, cv, design, root)
+        files += [path] if path else []
+        warnings += warn
+    return files, warnings
+
+
+def _curve_figure(ok: pd.DataFrame, cv: CurveFigure, design: SweepDesign, root: Path) -> tuple[Path | None, list[str]]:
+    from matplotlib.figure import Figure
+
+    sel = ok
+    for k, v in cv.where:
+        if k not in sel:
+            return None, [f"figure {cv.name}: no column {k!r} in the table"]
+        sel = sel[sel[k].isin(v if isinstance(v, list) else [v])]
+    if sel.empty:
+        return None, [f"figure {cv.name}: no finished run matches {dict(cv.where)}"]
+    label = cv.label or next((a.key for a in design.grid if a.key in sel and sel[a.key].nunique() > 1), "run_id")
+    fig = Figure(figsize=(6.4, 3.0 * (len(cv.y) * (2 if cv.slope else 1)) + 0.6), layout="constrained")
+    nrow = len(cv.y) * (2 if cv.slope else 1)
+    warnings: list[str] = []
+    axs = [fig.add_subplot(nrow, 1, i + 1) for i in range(nrow)]
+    for _, row in sel.sort_values(label).iterrows():
+        try:
+            ts = pd.read_parquet(runs_dir(root) / row["run_id"] / "timeseries.parquet", columns=[cv.x, *cv.y])
+        except Exception as exc:  # noqa: BLE001 - a missing column or file is reported, not fatal
+            warnings.append(f"figure {cv.name}: {row['run_id']}: {exc}")
+            continue
+        x = ts[cv.x].to_numpy(float)
+        for j, ycol in enumerate(cv.y):
+            y = ts[ycol].to_numpy(float)
+            xu, idx = np.unique(x, return_index=True)
+            yu = y[idx]
+            lab = f"{label.split('.')[-1]} = {row[label]:g}" if isinstance(row[label], (int, float)) else str(row[label])
+            ax = axs[j * (2 if cv.slope else 1)]
+            ax.plot(xu, yu, label=lab)
+            ax.set_ylabel(ycol)
+            if cv.slope and xu.size > 2:
+                xs = np.linspace(xu[0], xu[-1], 600)
+                dy = np.gradient(np.interp(xs, xu, yu), xs)
+                axs[j * 2 + 1].plot(xs, dy, label=f"{lab}: max |d/dx| = {np.max(np.abs(dy)):.3g}")
+                axs[j * 2 + 1].set_ylabel(f"d {ycol} / d {cv.x}")
+    for ax in axs:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    axs[-1].set_xlabel(cv.x)
+    fig.suptitle(cv.title or f"{design.name}: {', '.join(cv.y)} vs {cv.x}", fontsize=10)
+    return _save(fig, root / "figures" / f"{slug(cv.name)}.png"), warnings
