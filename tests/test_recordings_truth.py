@@ -296,3 +296,33 @@ def test_compare_rows_z_max_and_both_leaks_where_they_differ():
     assert comparison.label("levels.wall.priority_leak_max", levels) == "L1 wall: priority_leak_max (all steps)"
     assert comparison.label("levels.wall.priority_leak_max_full", levels) == \
         "L1 wall: priority_leak_max_full (fully active)"
+
+
+def test_sweep_figure_labels_units_ticks_and_title(tmp_path, monkeypatch):
+    """Units on the axes, the key path in words, integer ticks for counts, no seed band with one seed,
+    the symlog 0 tick a decade apart from the first decade's."""
+    from matplotlib.figure import Figure
+
+    from nscli.sweep import figures
+
+    assert figures.metric_label("levels.wall.priority_leak_max") == "wall: priority_leak_max [units of x / s²]"
+    assert figures.metric_label("torque_rate_violations") == "torque_rate_violations [count]"
+    assert figures.key_label("tasks.wall.activation.n_max") == "wall activation n_max [1 / units of z]"
+    ax = Figure().add_subplot()
+    ax.plot([0, 1, 2, 3], [0.0, 0.13, 5.0, 20.0])
+    figures._yscale(ax, [0.0, 0.13, 5.0, 20.0])
+    to_px = lambda y: ax.transData.transform((0, y))[1]  # noqa: E731
+    assert to_px(0.1) - to_px(0.0) == pytest.approx(to_px(1.0) - to_px(0.1), rel=1e-6)
+    saved = []
+    monkeypatch.setattr(figures, "_save", lambda fig, path: saved.append((fig, path)) or path)
+    r = invoke("sweep", SCEN / "slider_wall.yaml", "--grid", "tasks.wall.activation.n_max=2,5,20", "--methods",
+               "continuous,discontinuous", "--duration", 0.3, "--workers", 1, "--out", tmp_path, "--name", "s")
+    assert r.exit_code == 0, r.output
+    fig = next(f for f, p in saved if p.name.startswith("vs_"))
+    assert "band" not in fig.get_suptitle() and "one run per point" in fig.get_suptitle()
+    axes = fig.get_axes()
+    assert all("[" in a.get_ylabel() for a in axes if a.get_ylabel())
+    assert axes[0].get_xlabel() == "wall activation n_max [1 / units of z]"
+    counts = next(a for a in axes if a.get_ylabel().startswith("torque_rate_violations"))
+    if counts.get_yscale() == "linear":
+        assert all(float(t).is_integer() for t in counts.get_yticks())

@@ -26,6 +26,53 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
+#: units of the metrics (by the last part of the column) and of swept keys (by their last part)
+UNITS = {
+    "torque_jump_max": "Nm | N", "torque_max": "Nm | N", "torque_rate_max": "Nm/s | N/s",
+    "projected_torque_rate_max": "Nm/s | N/s", "tau_mu_power_max": "W", "tau_mu_max": "Nm",
+    "priority_leak_max": "units of x / s²", "priority_leak_max_full": "units of x / s²",
+    "priority_leak_max_transition": "units of x / s²", "priority_leak_force_max": "N | Nm",
+    "priority_leak_force_max_full": "N | Nm", "error_final": "m | rad", "error_max": "m | rad", "error_rms": "m | rad",
+    "settling_time": "s", "time_fully_active": "s", "time_active": "s", "time_full": "s",
+    "time_in_contact_zone": "s", "energy_final": "J", "z_min": "units of z", "z_max": "units of z",
+    "min_distance": "m", "penetration_max": "m", "feasibility_ratio_min": "-",
+    "step_time_us_median": "µs", "step_time_us_p99": "µs", "step_wall_us_median": "µs", "wall_time_s": "s",
+    "loop_time_s": "s", "setup_time_s": "s", "realtime_factor": "-",
+    # swept keys
+    "stiffness": "N/m | Nm/rad", "damping": "Ns/m | Nms/rad", "n_max": "1 / units of z", "duration": "s",
+    "dt": "s", "epsilon": "-", "start": "units of z", "full": "units of z",
+}
+COUNTS = {"torque_rate_violations", "torque_saturation_steps", "activation_switches", "contact_episodes", "steps"}
+
+
+def metric_label(col: str) -> str:
+    """``levels.wall.priority_leak_max`` -> ``wall: priority_leak_max [units of x / s²]``."""
+    parts = col.split(".")
+    leaf = parts[-1]
+    name = f"{parts[1]}: {leaf}" if parts[0] == "levels" and len(parts) == 3 else col
+    unit = "count" if leaf in COUNTS else UNITS.get(leaf)
+    return f"{name} [{unit}]" if unit else name
+
+
+def key_label(key: str) -> str:
+    """A swept key path in words: ``tasks.wall.activation.n_max`` -> ``wall activation n_max [1 / units of z]``."""
+    parts = key.split(".")
+    if parts[0] == "tasks" and len(parts) > 2:
+        parts = parts[1:]
+    elif parts[0] in ("sim", "projector", "controller", "metrics") and len(parts) > 1:
+        parts = parts[1:] if parts[0] != "projector" else parts
+    unit = UNITS.get(parts[-1])
+    return " ".join(parts) + (f" [{unit}]" if unit else "")
+
+
+def _integer_ticks(ax: Any, col: str) -> None:
+    """Whole-number ticks for counts (on a linear axis)."""
+    from matplotlib.ticker import MaxNLocator
+
+    if col.split(".")[-1] in COUNTS and ax.get_yscale() == "linear":
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+
+
 def _log_ok(values: Iterable[float], ratio: float) -> bool:
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
     return v.size > 1 and bool(np.all(v > 0)) and v.max() / v.min() >= ratio
@@ -40,8 +87,9 @@ def _yscale(ax: Any, values: Iterable[float]) -> None:
         return
     if pos.size == v.size:
         ax.set_yscale("log")
-    else:
-        ax.set_yscale("symlog", linthresh=float(pos.min()))
+    else:  # 0..linthresh (a power of ten) as wide as one decade, so the 0 tick stands apart from the next
+        # (matplotlib stretches the linear part by linscale / (1 - 1/base) decades)
+        ax.set_yscale("symlog", linthresh=10.0 ** math.floor(math.log10(float(pos.min()))), linscale=0.9)
         ax.set_ylim(bottom=0.0)
 
 
@@ -82,24 +130,33 @@ def make_figures(table: pd.DataFrame, design: SweepDesign, root: Path) -> tuple[
                         (line,) = ax.plot(g.index, g["median"], marker="o", ms=3, label=label)
                         if (g["max"] > g["min"]).any():
                             ax.fill_between(g.index, g["min"], g["max"], color=line.get_color(), alpha=0.2, lw=0)
-                ax.set_xlabel(p)
-                ax.set_ylabel(mcol, fontsize=8)
+                ax.set_xlabel(key_label(p))
+                ax.set_ylabel(metric_label(mcol), fontsize=8)
                 if _log_ok(ok[p], 10):
                     ax.set_xscale("log")
+                grid_values = sorted(ok[p].dropna().unique())
+                if len(grid_values) <= 12:  # the swept values as ticks, in plain numbers
+                    ax.set_xticks(grid_values, [f"{v:g}" for v in grid_values])
+                    ax.xaxis.set_minor_formatter("")
                 _yscale(ax, ok[mcol])
+                _integer_ticks(ax, mcol)
                 ax.grid(True, alpha=0.3)
                 if i == 0:
                     ax.legend(fontsize=7)
-            spread = "seeds" if split else "seeds and the other swept parameters"
-            fig.suptitle(f"{design.name}: metrics vs {p} (median, band: min-max over {spread}){note}", fontsize=10)
+            seeds = ok["seed"].nunique() if "seed" in ok else 1
+            spread = ("seeds" if seeds > 1 else "") if split else \
+                ("seeds and the other swept parameters" if seeds > 1 else "the other swept parameters")
+            how = f"median, band: min-max over {spread}" if spread else "one run per point"
+            fig.suptitle(f"{design.name}: metrics vs {key_label(p)} ({how}){note}", fontsize=10)
             files.append(_save(fig, fdir / f"vs_{slug(p)}.png"))
         fig = Figure(figsize=(4.2 * ncol, 3.0 * nrow + 0.6), layout="constrained")
         for i, mcol in enumerate(metrics):
             ax = fig.add_subplot(nrow, ncol, i + 1)
             data = [ok.loc[ok["method"] == m, mcol].dropna().to_numpy(dtype=float) for m in methods]
             ax.boxplot(data, tick_labels=methods)
-            ax.set_title(mcol, fontsize=8)
+            ax.set_title(metric_label(mcol), fontsize=8)
             _yscale(ax, np.concatenate(data) if data else [])
+            _integer_ticks(ax, mcol)
             ax.grid(True, axis="y", alpha=0.3)
         fig.suptitle(f"{design.name}: distribution per method over {len(ok)} runs{note}", fontsize=10)
         files.append(_save(fig, fdir / "box.png"))
