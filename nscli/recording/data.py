@@ -31,10 +31,16 @@ class Level:
     activation: Activation | None
     unit: str  # of x_i or z (error, z)
     force_unit: str  # of F_i (leak_force)
+    number: int = 0  # priority level (1 = highest); tasks with `level: N` share one (0: index + 1)
+
+    @property
+    def level(self) -> int:
+        """The priority level as the run table and metrics.json number it (shared levels repeat)."""
+        return self.number or self.index + 1
 
     @property
     def label(self) -> str:
-        return f"L{self.index + 1} {self.name}"
+        return f"L{self.level} {self.name}"
 
 
 @dataclass
@@ -202,11 +208,13 @@ def joint_units(robot) -> list[str]:
 
 def levels_of(sc) -> list[Level]:
     """The levels of ``sc`` with the units their kinds declare (Task.units: of x or z, of F)."""
+    numbers = list(getattr(sc, "levels", None) or [])
     out = []
     for i, task in enumerate(sc.tasks):
         kind = getattr(task, "kind", "") or type(task).__name__
         unit, force = task.units(sc.robot)
-        out.append(Level(i, task.name, kind, task.is_constraint, task.activation, unit, force))
+        number = int(numbers[i]) if i < len(numbers) else i + 1
+        out.append(Level(i, task.name, kind, task.is_constraint, task.activation, unit, force, number))
     return out
 
 
