@@ -49,7 +49,7 @@ def test_every_kind_and_method_declares_its_story():
     kinds, methods = registry.task_kinds(), registry.methods()
     assert list(kinds)[:8] == ["cartesian_position", "cartesian_orientation", "cartesian_pose", "collision",
                                "self_collision", "joint", "joint_limit", "manipulability"]
-    assert registry.shipped_methods() == ["continuous", "discontinuous", "dls"]
+    assert registry.shipped_methods() == ["continuous", "discontinuous", "dls", "hqp", "weighted"]
     for k, e in kinds.items():
         assert e.cls.kind == k and e.cls.description and e.cls.__module__.split(".")[-1] != "base"
         assert "activation" in e.cls.keys or not issubclass(e.cls, UnilateralConstraint)
@@ -201,20 +201,20 @@ def test_plane_limit_jacobian_by_finite_differences():
 
 @needs_plugin
 def test_plugin_run_and_compare(tmp_path):
-    r = invoke("run", FLOOR, "--method", "weighted", "--out", tmp_path, "--duration", "0.5")
+    r = invoke("run", FLOOR, "--method", "soft_sum", "--out", tmp_path, "--duration", "0.5")
     assert r.exit_code == 0, r.output
-    doc = json.loads((tmp_path / "planar4_floor" / "weighted" / "metrics.json").read_text())
+    doc = json.loads((tmp_path / "planar4_floor" / "soft_sum" / "metrics.json").read_text())
     lv = doc["metrics"]["levels"]
-    # weighted defines leaks but no activations: those metrics are null, not 0
+    # soft_sum defines leaks but no activations: those metrics are null, not 0
     assert lv["floor"]["activation_switches"] is None and lv["floor"]["time_fully_active"] is None
     assert lv["tcp"]["priority_leak_max"] > 0 and doc["metrics"]["method"]["weight_min"] == pytest.approx(0.01)
-    ts = pd.read_parquet(tmp_path / "planar4_floor" / "weighted" / "timeseries.parquet")
+    ts = pd.read_parquet(tmp_path / "planar4_floor" / "soft_sum" / "timeseries.parquet")
     assert ts["activation.floor"].isna().all() and np.isfinite(ts["leak.tcp"]).all()
-    r = invoke("compare", FLOOR, "--methods", "continuous,threshold,weighted", "--out", tmp_path, "--duration", "0.5",
+    r = invoke("compare", FLOOR, "--methods", "continuous,threshold,soft_sum", "--out", tmp_path, "--duration", "0.5",
                "--no-figure")
     assert r.exit_code == 0, r.output
     table = pd.read_csv(tmp_path / "planar4_floor" / "comparison.csv")
-    assert list(table["method"]) == ["continuous", "threshold", "weighted"]
+    assert list(table["method"]) == ["continuous", "threshold", "soft_sum"]
 
 
 @needs_plugin

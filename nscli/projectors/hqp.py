@@ -42,7 +42,7 @@ from .qp import HQP, QPStep, active_changes, bounds, entry_rows
 
 class HierarchicalQP(Method):
     name = "hqp"
-    description = "strict hierarchy of QPs (proxsuite): compliances as task accelerations, constraints as barriers"
+    description = "strict hierarchy of QPs (DAQP): compliances as task accelerations, constraints as barriers"
     keys = frozenset({"qp_regularization"})
     diagnostics = frozenset({"leak_acc", "leak_force"})
     blends_schedule = False

@@ -16,6 +16,6 @@ runs:
         expect:
           torque_jump_max: {gt: 10.0}             # [Nm] a binary entry of the constraint jumps
           levels.floor.priority_leak_max_full: {lt: 1.0e-9}   # strict while fully active (binary projector)
-      weighted:
+      soft_sum:
         expect:
           levels.tcp.priority_leak_max: {gt: 1.0e-3}          # soft priorities are not strict

@@ -1,4 +1,4 @@
-"""``weighted``: soft priorities, no projection: a whole resolver of its own.
+"""``soft_sum``: soft priorities, no projection: a whole resolver of its own.
 
 Every task acts with its unprojected torque, scaled by a weight that falls by
 ``ratio`` per level,
@@ -22,8 +22,8 @@ import numpy as np
 from nscli.projectors.base import LevelsOut, Method, Problem, Resolver
 
 
-class Weighted(Method):
-    name = "weighted"
+class SoftSum(Method):
+    name = "soft_sum"
     description = "soft priorities: tau = sum_i ratio^(level-1) J_i^T F_i, no projection (example plugin)"
     keys = frozenset({"ratio"})
     diagnostics = frozenset({"leak_acc", "leak_force"})
