@@ -108,6 +108,35 @@ def bench(sc: Scenario, rounds: int = 3, reference: Scenario | None = None) -> B
     )
 
 
+def bench_methods(variants: list[Scenario], rounds: int = 3) -> list[BenchResult]:
+    """One scenario under several methods (``variants``: the same scenario, each loaded with
+    its ``projector.method``), all in the same interleaved rounds: floor, method 1, method 2,
+    ... per round, so that their ratios are measured side by side."""
+    base = variants[0]
+    steps = base.sim.steps
+    floor: list[np.ndarray] = []
+    full: list[list[np.ndarray]] = [[] for _ in variants]
+    phases: list[list[np.ndarray]] = [[] for _ in variants]
+    for _ in range(rounds):
+        floor.append(floor_loop(base, steps))
+        for j, sc in enumerate(variants):
+            res = simulate(sc)
+            ph = res.series.phase_ns.astype(float)
+            ph[:, PHASES.index("recording")] += res.post_ns / max(len(ph), 1)
+            full[j].append(ph.sum(axis=1))
+            phases[j].append(ph)
+    f = np.concatenate(floor) / 1e3
+    out = []
+    for j, sc in enumerate(variants):
+        u = np.concatenate(full[j]) / 1e3
+        P = np.concatenate(phases[j]) / 1e3
+        out.append(BenchResult(
+            f"{sc.name}/{sc.method}", sc.robot.name, sc.robot.nv, len(sc.tasks), len(u),
+            float(np.median(f)), float(np.percentile(f, 90)), float(np.median(u)), float(np.percentile(u, 90)),
+            {p: float(np.median(P[:, i])) for i, p in enumerate(PHASES)}))
+    return out
+
+
 SCALING_ROBOTS = ("planar3", "panda", "baxter")
 
 

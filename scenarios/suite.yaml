@@ -26,6 +26,10 @@ runs:
           torque_jump_max: {gt: 10.0}          # [Nm] the classical projector jumps (25.2)
           levels.wall.activation_switches: {gt: 10}   # and chatters at the border (19)
       dls: {}
+      hqp:                                     # peers (README "QP controllers"): no claims but
+        expect:                                # what their formulation guarantees and holds
+          torque_rate_violations: {eq: 0}      # the barrier binds once and stays (0.32 Nm)
+      weighted: {}
 
   # 2012 Sec. IV-A, Fig. 4-7: singularity avoidance above a Cartesian impedance (W = M)
   - scenario: planar3_singularity.yaml
@@ -45,6 +49,8 @@ runs:
           levels.singularity.time_fully_active: {gt: 1.0}      # [s]
           levels.singularity.priority_leak_max_full: {lt: 1.0e-9}   # strict while fully active
       dls: {}
+      hqp: {}                                  # finding: the barrier chatters (44 active-set changes)
+      weighted: {}
 
   # the same with the static projector (W = I): Fig. 6's test passes, yet it leaks
   - scenario: planar3_singularity.yaml
@@ -75,28 +81,36 @@ runs:
 
   # 2013 Sec. VII-A, simulation 1 (Table I, II), tau_mu of eq. (22)
   - scenario: planar4_sim1.yaml
-    expect:
-      tau_mu_max: {gt: 10.0}                   # [Nm] tau_mu is not small (55)...
-      tau_mu_power_max: {lt: 1.0e-6}           # [W] ...but power-conserving (1.3e-7: round-off)
     methods:
       continuous: &sim1_strict
         expect:
+          tau_mu_max: {gt: 10.0}                   # [Nm] tau_mu is not small (55)...
+          tau_mu_power_max: {lt: 1.0e-6}           # [W] ...but power-conserving (1.9e-7: round-off)
           levels.tcp.settling_time: {lt: 0.5}  # "They all converge to zero within less than 0.5 s"
           levels.rotation.settling_time: {lt: 0.5}
           levels.joint1.settling_time: {lt: 0.5}
           levels.tcp.priority_leak_max: {lt: 1.0e-9}       # strict hierarchy (cf. Fig. 5)
           levels.rotation.priority_leak_max: {lt: 1.0e-9}
       discontinuous: *sim1_strict              # no constraint: the same classical hierarchy
-      dls: {}                                  # damped: not strict, not claimed
+      dls:                                     # damped: not strict, not claimed
+        expect:
+          tau_mu_max: {gt: 10.0}
+          tau_mu_power_max: {lt: 1.0e-6}
+      hqp:
+        expect:
+          levels.tcp.priority_leak_max: {lt: 1.0e-9}       # strict by construction (5e-12)
+          levels.rotation.priority_leak_max: {lt: 1.0e-9}
+      weighted:
+        expect:
+          levels.tcp.priority_leak_max: {gt: 1.0}          # soft priorities leak (11 m/s^2)
 
   # 2013 Sec. VII-A, simulation 2 (low damping), energies of Fig. 7
   - scenario: planar4_sim2.yaml
-    expect:
-      tau_mu_max: {gt: 10.0}                   # [Nm] (120)
-      tau_mu_power_max: {lt: 1.0e-6}           # [W] (2.3e-7)
     methods:
       continuous: &sim2_strict
         expect:
+          tau_mu_max: {gt: 10.0}                   # [Nm] (120)
+          tau_mu_power_max: {lt: 1.0e-6}           # [W] (3.6e-7)
           levels.tcp.energy_final: {lt: 1.0e-9}      # [J] S_1 goes to 0
           levels.tcp.settling_time: {lt: 1.0}        # [s] (0.513)
           levels.rotation.settling_time: {lt: 3.0}   # every level converges within the run
@@ -104,7 +118,17 @@ runs:
           levels.tcp.priority_leak_max: {lt: 1.0e-9}
           levels.rotation.priority_leak_max: {lt: 1.0e-9}
       discontinuous: *sim2_strict
-      dls: {}
+      dls:
+        expect:
+          tau_mu_max: {gt: 10.0}
+          tau_mu_power_max: {lt: 1.0e-6}
+      hqp:
+        expect:
+          levels.tcp.priority_leak_max: {lt: 1.0e-9}
+          levels.rotation.priority_leak_max: {lt: 1.0e-9}
+      weighted:
+        expect:
+          levels.tcp.priority_leak_max: {gt: 1.0}          # (8.7 m/s^2)
 
   # 2012 Sec. IV-B, Fig. 10-11 on a Panda: table avoidance above a 6-DOF impedance
   - scenario: panda_table.yaml
@@ -123,6 +147,13 @@ runs:
           torque_rate_violations: {gt: 0}
           levels.table_avoidance.activation_switches: {gt: 10}  # chattering at the border (29)
       dls: {}
+      hqp:
+        expect:
+          torque_rate_violations: {eq: 0}                # the barrier binds once (0.11 Nm)
+          levels.table_avoidance.z_min: {gt: 0.0199}     # [m] held at `full` = 0.02
+      weighted:
+        expect:
+          levels.table_avoidance.z_min: {gt: 0.0199}     # [m] hard barrier (0.0212)
 
   # 2012 Fig. 8-9 on Baxter: hand-to-hand self-collision avoidance
   - scenario: baxter_hands.yaml
@@ -138,6 +169,8 @@ runs:
           torque_rate_violations: {gt: 0}
           levels.hands.activation_switches: {gt: 10}      # (40)
       dls: {}
+      hqp: {}
+      weighted: {}
 
   # a joint end stop (z = joint angle) against a TCP task pulling past it
   - scenario: panda_joint_limit.yaml
@@ -152,6 +185,10 @@ runs:
         expect:
           levels.joint1_stop.activation_switches: {gt: 10}   # (25)
       dls: {}
+      hqp:
+        expect:
+          torque_rate_violations: {eq: 0}                # the barrier binds once (0.025 Nm)
+      weighted: {}
 
   # UR5 driven to the stretched-elbow singularity
   - scenario: ur5_singularity.yaml
@@ -164,6 +201,8 @@ runs:
         expect:
           torque_jump_max: {gt: 50.0}                    # [Nm] sigma crosses epsilon (221)
       dls: {}
+      hqp: {}                                            # rides its torque bounds (finding)
+      weighted: {}
 
   # dynamic hierarchies: a task enters and leaves; two levels swap and swap back
   - scenario: panda_task_switch.yaml
@@ -178,6 +217,11 @@ runs:
         expect:
           events[0].torque_jump_max: {gt: 5.0}            # [Nm] (16.9)
           events[1].torque_jump_max: {gt: 5.0}            # [Nm] (10.6)
+      hqp:                                                # a classical QP stack switches too
+        expect:
+          events[0].torque_jump_max: {gt: 5.0}            # [Nm] (91)
+          events[0].priority_leak_max_after: {lt: 1.0e-9}
+      weighted: {}
   - scenario: planar4_priority_swap.yaml
     methods:
       continuous:
@@ -190,3 +234,5 @@ runs:
         expect:
           events[0].torque_jump_max: {gt: 100.0}          # [Nm] (458)
           events[1].torque_jump_max: {gt: 100.0}          # [Nm] (441)
+      hqp: {}
+      weighted: {}

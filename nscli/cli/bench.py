@@ -9,7 +9,7 @@ import click
 from rich.table import Table
 
 from .. import kernels
-from ..bench import bench
+from ..bench import bench, bench_methods
 from ..bench import scaling as run_scaling
 from ..scenario import load_scenario
 from . import report
@@ -28,8 +28,10 @@ DEFAULT = ["scenarios/planar4_sim1.yaml", "scenarios/panda_table.yaml"]
               help="Instead of scenarios: us/step vs 1..5 levels on planar3, panda and baxter (synthetic stacks).")
 @click.option("--reference", is_flag=True,
               help="Also time the numpy reference step (NSCLI_KERNELS=numpy) in the same rounds: the kernels' speed-up.")
+@click.option("--methods", default=None, metavar="M1,M2,...",
+              help="Time each scenario under these methods, all in the same interleaved rounds (e.g. continuous,hqp).")
 def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, as_json: bool, scaling: bool,
-              reference: bool) -> None:
+              reference: bool, methods: str | None) -> None:
     """Time the nscli control step against the floor loop (PyBullet step + state read +
     Pinocchio terms + gravity PD), interleaved in one process.
 
@@ -43,18 +45,30 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
       nscli bench scenarios/baxter_hands.yaml --json
       nscli bench --scaling
       nscli bench scenarios/panda_table.yaml --reference
+      nscli bench scenarios/panda_table.yaml --methods continuous,hqp,weighted
     """
     if scaling:
         results = {r.scenario: r.as_dict(1e-3) for r in run_scaling(duration or 0.5, rounds, reference=reference)}
     else:
         paths = list(scenarios) or [Path(p) for p in DEFAULT]
         over = {"sim.duration": duration} if duration else {}
-        loaded = [load_scenario(p, over) for p in paths]
-        refs: list = [None] * len(loaded)
-        if reference:
-            with kernels.using("numpy"):
-                refs = [load_scenario(p, over) for p in paths]
-        results = {sc.name: bench(sc, rounds, ref).as_dict(sc.sim.dt) for sc, ref in zip(loaded, refs)}
+        if methods:
+            if reference:
+                raise click.UsageError("--methods and --reference are not combined")
+            names = [m.strip() for m in methods.split(",") if m.strip()]
+            results = {}
+            for p in paths:
+                variants = [load_scenario(p, {**over, "projector.method": m}) for m in names]
+                for r in bench_methods(variants, rounds):
+                    results[r.scenario] = r.as_dict(variants[0].sim.dt)
+            reference = False
+        if not methods:
+            loaded = [load_scenario(p, over) for p in paths]
+            refs: list = [None] * len(loaded)
+            if reference:
+                with kernels.using("numpy"):
+                    refs = [load_scenario(p, over) for p in paths]
+            results = {sc.name: bench(sc, rounds, ref).as_dict(sc.sim.dt) for sc, ref in zip(loaded, refs)}
     if as_json:
         click.echo(json.dumps(results, indent=2))
         return

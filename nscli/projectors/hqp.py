@@ -17,8 +17,11 @@ stack onto it and reports what the metrics need.
   constraint while it binds (the analogue of ``priority_leak_max_full``) and the QP effort.
 - ``coriolis_compensation`` (tau_mu) is added by the runner on top, as for every method.
 
-Scenario key (``projector:``): ``qp_regularization`` rho (default 1e-9, relative to each
-level's scale), see :mod:`nscli.projectors.qp`.
+Scenario keys (``projector:``): ``qp_regularization`` rho (default 1e-9, relative to each
+level's scale), see :mod:`nscli.projectors.qp`; ``qp_solver``: ``daqp`` (default; dual
+active set, exact at the optimum) or ``proxsuite`` (needs the ``qp`` extra; measured
+less accurate here: it stops at its iteration limit at rho = 1e-9 and agrees with DAQP
+to 4e-4 relative at rho = 1e-6, tests/test_peer_methods.py).
 
 References: Kanoun, Lamiraux, Wieber, "Kinematic control of redundant manipulators:
 generalizing the task-priority framework to inequality tasks", IEEE T-RO 2011; Escande,
@@ -37,34 +40,37 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .hierarchy import _pinv_t_times
-from .qp import HQP, QPStep, active_changes, bounds, entry_rows
+from .qp import HQP, SOLVERS, QPStep, active_changes, bounds, effort_bound, entry_rows
 
 
 class HierarchicalQP(Method):
     name = "hqp"
     description = "strict hierarchy of QPs (DAQP): compliances as task accelerations, constraints as barriers"
-    keys = frozenset({"qp_regularization"})
+    keys = frozenset({"qp_regularization", "qp_solver"})
     diagnostics = frozenset({"leak_acc", "leak_force"})
     blends_schedule = False
 
-    def __init__(self, regularization: float = 1e-9) -> None:
+    def __init__(self, regularization: float = 1e-9, solver: str = "daqp") -> None:
         self.regularization = float(regularization)
+        self.solver = solver
 
     @classmethod
     def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> HierarchicalQP:
-        return cls(rd.number(node, "qp_regularization", path, 1e-9, positive=True))
+        return cls(rd.number(node, "qp_regularization", path, 1e-9, positive=True),
+                   rd.choice(node, "qp_solver", path, list(SOLVERS), "daqp"))
 
     def resolver(self, problem: Problem) -> HQPResolver:
-        return HQPResolver(problem, self.regularization)
+        return HQPResolver(problem, self.regularization, self.solver)
 
 
 class HQPResolver(Resolver):
-    def __init__(self, problem: Problem, regularization: float) -> None:
+    def __init__(self, problem: Problem, regularization: float, solver: str = "daqp") -> None:
         self.p = problem
         self.tasks = problem.tasks
         self.n = problem.robot.nv
-        self.hqp = HQP(self.n, regularization)
+        self.hqp = HQP(self.n, regularization, solver)
         self.step = QPStep(problem)
+        self.effort = effort_bound(problem)
         self.prev_active: np.ndarray | None = None
         self.changes = np.zeros(len(self.tasks), dtype=np.int64)
         self.active_steps = np.zeros(len(self.tasks), dtype=np.int64)
@@ -74,7 +80,7 @@ class HQPResolver(Resolver):
     def solve(self, state: State, evals: list[TaskEval], stack, out: LevelsOut) -> LevelsOut:
         rows = entry_rows(self.step, state, evals, stack, self.p.levels)
         Minv = self.step.Minv
-        lo, hi = bounds(self.p, state)
+        lo, hi = bounds(self.p, state, self.effort)
         sol = self.hqp.solve([r for r, _ in rows], Minv, lo, hi, state.L)
         self.solves.append(sol.qp_solves)
         r = len(self.tasks)

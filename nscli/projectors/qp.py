@@ -224,28 +224,39 @@ class HQP:
         ut = np.zeros(n)
         P = np.eye(n)
         out = np.zeros((len(rows), n))
+        last = max((k for k, row in enumerate(rows) if not row.inequality), default=-1)
         for k, row in enumerate(rows):
             if row.inequality:
                 continue
             Jt = row.A @ L  # J M^-1 L = J L^-T
-            R = Jt @ P
-            U, S, Vt = np.linalg.svd(R, full_matrices=False)
-            keep = S > 1e-9 * (S[0] if S.size else 0.0)
-            if not np.any(keep):
-                continue
-            U, S, Vt = U[:, keep], S[keep], Vt[keep]
-            du = Vt.T @ ((U.T @ (row.b - Jt @ ut)) / S)
+            R = Jt if k == 0 else Jt @ P
+            res = row.b - Jt @ ut
+            if R.shape[0] == 1:  # one row: R^+ = R^T / |R|^2, no SVD
+                s2 = float(R[0] @ R[0])
+                if s2 == 0.0:
+                    continue
+                du = R[0] * (res[0] / s2)
+                if k != last:
+                    P = P - np.outer(R[0], R[0]) / s2
+            else:
+                U, S, Vt = np.linalg.svd(R, full_matrices=False)
+                keep = S > 1e-9 * (S[0] if S.size else 0.0)
+                if not keep.any():
+                    continue
+                U, S, Vt = U[:, keep], S[keep], Vt[keep]
+                du = Vt.T @ ((U.T @ res) / S)
+                if k != last:
+                    P = P - Vt.T @ Vt
             ut = ut + du
-            P = P - Vt.T @ Vt
             out[k] = L @ du
         return out
 
     @staticmethod
     def _feasible(rows: list[Row], u: np.ndarray, lo, hi) -> bool:
         for row in rows:
-            if row.inequality and np.any(row.A @ u < row.b):
+            if row.inequality and (row.A @ u - row.b).min() < 0.0:
                 return False
-        if lo is not None and (np.any(u < lo) or np.any(u > hi)):
+        if lo is not None and ((u - lo).min() < 0.0 or (hi - u).min() < 0.0):
             return False
         return True
 
@@ -420,12 +431,21 @@ def entry_rows(step: QPStep, state: State, evals: list[TaskEval], stack, levels:
 BOUND_MARGIN = 1e-6
 
 
-def bounds(problem: Problem, state: State) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Bounds on u = tau - g from the robot's effort limits (None where it has none)."""
+def effort_bound(problem: Problem) -> np.ndarray | None:
+    """The torque bound of the QPs (effort limits less BOUND_MARGIN), None without limits."""
     eff = getattr(problem.robot, "effort", None)
     if not problem.torque_limits or eff is None or not np.all(np.isfinite(eff)) or np.any(np.asarray(eff) <= 0):
+        return None
+    return np.asarray(eff, dtype=float) - BOUND_MARGIN
+
+
+def bounds(problem: Problem, state: State, e: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Bounds on u = tau - g from the robot's effort limits (None where it has none);
+    ``e``: :func:`effort_bound` computed once per run."""
+    if e is None:
+        e = effort_bound(problem)
+    if e is None:
         return None, None
-    e = np.asarray(eff, dtype=float) - BOUND_MARGIN
     return -e - state.g, e - state.g
 
 

@@ -41,7 +41,7 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .hierarchy import _pinv_t_times
-from .qp import EPS_ABS, QPError, QPStep, Row, _LevelQP, active_changes, bounds, entry_rows
+from .qp import EPS_ABS, SOLVERS, QPError, QPStep, Row, active_changes, bounds, effort_bound, entry_rows
 
 #: weight of the slacks where the hard constraints are infeasible
 SLACK_WEIGHT = 1e6
@@ -50,16 +50,17 @@ SLACK_WEIGHT = 1e6
 class WeightedQP(Method):
     name = "weighted"
     description = "one QP, tasks as weighted costs (w = weight_ratio^(rank-1), 1e-3), constraints as hard barriers"
-    keys = frozenset({"qp_regularization", "weights", "weight_ratio", "diagnostics"})
+    keys = frozenset({"qp_regularization", "qp_solver", "weights", "weight_ratio", "diagnostics"})
     diagnostics = frozenset({"leak_acc", "leak_force"})
     blends_schedule = False
 
     def __init__(self, regularization: float = 1e-9, weights: dict[str, float] | None = None,
-                 weight_ratio: float = 1e-3, diagnostics: bool = True) -> None:
+                 weight_ratio: float = 1e-3, diagnostics: bool = True, solver: str = "daqp") -> None:
         self.regularization = float(regularization)
         self.weights = dict(weights or {})
         self.weight_ratio = float(weight_ratio)
         self.with_diagnostics = bool(diagnostics)
+        self.solver = solver
 
     @classmethod
     def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> WeightedQP:
@@ -72,7 +73,8 @@ class WeightedQP(Method):
             weights[str(k)] = rd.number(raw, k, wpath, positive=True)
         return cls(rd.number(node, "qp_regularization", path, 1e-9, positive=True), weights,
                    rd.number(node, "weight_ratio", path, 1e-3, positive=True),
-                   rd.boolean(node, "diagnostics", path, True))
+                   rd.boolean(node, "diagnostics", path, True),
+                   rd.choice(node, "qp_solver", path, list(SOLVERS), "daqp"))
 
     def resolver(self, problem: Problem) -> WeightedResolver:
         names = [t.name for t in problem.tasks]
@@ -104,7 +106,9 @@ class WeightedResolver(Resolver):
         self.rho = method.regularization
         self.w = task_weights(problem, method)
         self.diag = method.with_diagnostics
+        self.solver = SOLVERS[method.solver]
         self.step = QPStep(problem)
+        self.effort = effort_bound(problem)
         self._qps: dict[tuple, _LevelQP] = {}
         self.prev_active: np.ndarray | None = None
         self.changes = np.zeros(len(self.tasks), dtype=np.int64)
@@ -154,16 +158,16 @@ class WeightedResolver(Resolver):
             self.infeasible += 1
         return x[:n], True
 
-    def _qp(self, key, n, n_in) -> _LevelQP:
+    def _qp(self, key, n, n_in):
         qp = self._qps.get(key)
         if qp is None or (qp.n, qp.n_in) != (n, n_in):
-            qp = self._qps[key] = _LevelQP(n, 0, n_in)
+            qp = self._qps[key] = self.solver(n, 0, n_in)
         return qp
 
     def solve(self, state: State, evals: list[TaskEval], stack, out: LevelsOut) -> LevelsOut:
         rows = entry_rows(self.step, state, evals, stack, self.p.levels)
         Minv = self.step.Minv
-        lo, hi = bounds(self.p, state)
+        lo, hi = bounds(self.p, state, self.effort)
         cons = [row for row, _ in rows if row.inequality]
         costs = [(float(self.w[ts[0]]), row) for row, ts in rows if not row.inequality]
         u, used = self._solve(("main",), costs, cons, Minv, lo, hi)
