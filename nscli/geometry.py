@@ -345,3 +345,125 @@ def capsules_box_batch(A0: np.ndarray, A1: np.ndarray, radii: np.ndarray, R: np.
     Xw = X @ R.T + t
     Cw = C @ R.T + t
     return dist - radii, Xw - radii[:, None] * n, Cw, n, ok
+
+
+# --- smooth witnesses near parallel (continuous distance gradient) ---------------------
+#
+# The distance of a segment A to a convex set B is d = min_s g(s), g(s) = dist(A(s), B).
+# Where the minimizer is not unique (A parallel to a face of B, or to a segment B with
+# overlap) d has a kink: the witness point jumps from one end of the minimizer set to the
+# other and with it the gradient, while d itself is continuous. The ends of that set are
+# "features": A's end points against B, and for a box its corners against A (for a
+# segment B its end points against A). Each feature distance g_i >= d is C^1, and at a
+# kink two of them equal d. With u_i = g_i - d >= 0, sigma = u_(1) + u_(2) (the two
+# smallest) and h = max(0, 1 - sigma / delta), the smooth distance
+#
+#     d_delta = d - delta/4 h^2
+#
+# has the gradient (1 - h) grad d + h/2 (grad g_(1) + grad g_(2)): continuous across the
+# kink (both sides give (grad g_(1) + grad g_(2)) / 2 there), equal to the quadratic
+# smooth minimum of the two end features on a face, exact (d_delta = d, bit for bit)
+# where sigma >= delta, and never more than delta/4 below d. Three features within delta
+# of d at once (two parallel segments of equal length side by side) keep a smaller jump
+# of h/2 (grad g_(2) - grad g_(3)) where the second and third exchange.
+
+def _point_segment(x: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The point of segment [p, q] closest to x."""
+    d = q - p
+    a = float(d @ d)
+    if a <= EPS:
+        return p.copy()
+    return p + d * min(max(float((x - p) @ d) / a, 0.0), 1.0)
+
+
+def capsule_box_features(a0, a1, R: np.ndarray, t: np.ndarray, h: np.ndarray) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Features of segment a0-a1 (world) against a box (R, t, half extents h): its two ends
+    against the box, then the 8 corners against the segment (none for a sphere); (g, point
+    on the axis, point on the box), world frame."""
+    p = R.T @ (a0 - t)
+    q = R.T @ (a1 - t)
+    out = []
+    if float((q - p) @ (q - p)) <= EPS:
+        return []  # a sphere: the distance of a point to a convex set is C^1 already
+    for x in (p, q):
+        c = np.clip(x, -h, h)
+        out.append((float(np.linalg.norm(x - c)), x, c))
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            for sz in (-1.0, 1.0):
+                c = np.array([sx * h[0], sy * h[1], sz * h[2]])
+                s = _point_segment(c, p, q)
+                out.append((float(np.linalg.norm(s - c)), s, c))
+    return [(gi, R @ x + t, R @ c + t) for gi, x, c in out]
+
+
+def capsule_capsule_features(a0, a1, b0, b1) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Features of segments A = a0-a1 and B = b0-b1: A's ends against B, B's ends against
+    A; (g, point on A's axis, point on B's axis)."""
+    if float((a1 - a0) @ (a1 - a0)) <= EPS or float((b1 - b0) @ (b1 - b0)) <= EPS:
+        return []  # a sphere: point-segment distance is C^1 already
+    out = []
+    for x in (a0, a1):
+        c = _point_segment(x, b0, b1)
+        out.append((float(np.linalg.norm(x - c)), x, c))
+    for x in (b0, b1):
+        c = _point_segment(x, a0, a1)
+        out.append((float(np.linalg.norm(c - x)), c, x))
+    return out
+
+
+class Blend(NamedTuple):
+    h: float  # weight of the features: 0 = the exact witness alone
+    shift: float  # d - d_delta = delta/4 h^2 [m]
+    pa: np.ndarray  # (2, 3) the two features' points on a's surface
+    pb: np.ndarray  # (2, 3) on b's surface
+    n: np.ndarray  # (2, 3) their unit normals (b to a)
+
+
+def blend(dseg: float, feats, delta: float, ra: float, rb: float) -> Blend | None:
+    """The smooth witnesses of one pair (section comment above) from its exact segment-level
+    distance ``dseg`` and its features; None where the exact witness stands alone (h = 0)."""
+    if delta <= 0.0 or dseg <= EPS or len(feats) < 2:
+        return None
+    i1, i2 = -1, -1
+    u1, u2 = np.inf, np.inf
+    for i, f in enumerate(feats):  # the two smallest, the first of equal ones
+        u = max(f[0] - dseg, 0.0)
+        if u < u1:
+            i2, u2 = i1, u1
+            i1, u1 = i, u
+        elif u < u2:
+            i2, u2 = i, u
+    hh = 1.0 - (u1 + u2) / delta
+    if hh <= 0.0 or feats[i1][0] <= EPS or feats[i2][0] <= EPS:
+        return None
+    pa, pb, n = np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3))
+    for r, i in enumerate((i1, i2)):
+        gi, xa, xb = feats[i]
+        ni = (xa - xb) / gi
+        pa[r], pb[r], n[r] = xa - ra * ni, xb + rb * ni, ni
+    return Blend(hh, 0.25 * delta * hh * hh, pa, pb, n)
+
+
+def pair_blend(sa: Shape, Ra, ta, sb: Shape, Rb, tb, hit: Hit, delta: float) -> Blend | None:
+    """:func:`blend` of a posed pair whose ``hit`` came from :func:`pair_distance`: for the
+    closed forms with a segment on both sides (capsule-capsule, capsule-box); None for the
+    rest (spheres, python-fcl pairs, a capsule axis touching a box)."""
+    if delta <= 0.0:
+        return None
+    if sa.kind == "capsule" and sb.kind == "capsule":
+        a0, a1, b0, b1 = Ra @ sa.a0 + ta, Ra @ sa.a1 + ta, Rb @ sb.a0 + tb, Rb @ sb.a1 + tb
+        return blend(hit.d + sa.radius + sb.radius, capsule_capsule_features(a0, a1, b0, b1), delta,
+                     sa.radius, sb.radius)
+    if sa.kind == "capsule" and sb.kind == "box":
+        a0, a1 = Ra @ sa.a0 + ta, Ra @ sa.a1 + ta
+        if _segment_hits_box(Rb.T @ (a0 - tb), Rb.T @ (a1 - tb), sb.h):
+            return None
+        return blend(hit.d + sa.radius, capsule_box_features(a0, a1, Rb, tb, sb.h), delta, sa.radius, 0.0)
+    if sa.kind == "box" and sb.kind == "capsule":
+        b0, b1 = Rb @ sb.a0 + tb, Rb @ sb.a1 + tb
+        if _segment_hits_box(Ra.T @ (b0 - ta), Ra.T @ (b1 - ta), sa.h):
+            return None
+        bl = blend(hit.d + sb.radius, capsule_box_features(b0, b1, Ra, ta, sa.h), delta, sb.radius, 0.0)
+        return None if bl is None else bl._replace(pa=bl.pb, pb=bl.pa, n=-bl.n)
+    return None

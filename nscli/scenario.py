@@ -27,6 +27,7 @@ from .schedule import Event, Schedule, ScheduleError
 from .tasks import KINDS, CartesianTask, Collision, JointLimit, JointTask, Manipulability, SelfCollision, Task
 from .tasks.base import Compliance
 from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
+from .tasks.collision import WITNESS_BAND
 from .trajectory import Reference
 from .world import Obstacle
 
@@ -49,8 +50,8 @@ TASK_KEYS = {
     "joint": {"joints", "target", "trajectory"},
     "joint_limit": {"joint", "activation"},
     "manipulability": {"of", "activation"},
-    "collision": {"links", "obstacles", "activation", "smoothing"},
-    "self_collision": {"links", "other", "activation", "smoothing"},
+    "collision": {"links", "obstacles", "activation", "smoothing", "witness_band"},
+    "self_collision": {"links", "other", "activation", "smoothing", "witness_band"},
 }
 
 
@@ -533,6 +534,7 @@ def _collision(rd: _Reader, node: dict, path: str, kind: str, name: str, robot: 
     D = rd.number(node, "damping", path, nonneg=True)
     activation = _activation(rd, node, path, shape, kind)
     kappa = rd.number(node, "smoothing", path, 0.001, nonneg=True)
+    delta = rd.number(node, "witness_band", path, WITNESS_BAND, nonneg=True)
     bodies = _bodies_on(rd, node, "links", path, robot)
     if kind == "collision":
         names = [o.name for o in world]
@@ -542,13 +544,13 @@ def _collision(rd: _Reader, node: dict, path: str, kind: str, name: str, robot: 
         for j, w in enumerate(wanted):
             if w not in names:
                 rd.fail(f"{path}.obstacles[{j}]", f"{w!r} is not in `world`; {did_you_mean(str(w), names or ['<none>'])}")
-        return Collision(name, bodies, [o for o in world if o.name in wanted], activation, K, D, kappa)
+        return Collision(name, bodies, [o for o in world if o.name in wanted], activation, K, D, kappa, delta)
     other = _bodies_on(rd, node, "other", path, robot)
     pairs = [(a, b) for a in bodies for b in other
              if a is not b and a.link != b.link and frozenset((a.link, b.link)) not in robot.disabled_pairs]
     if not pairs:
         rd.fail(f"{path}.other", "no body pair left to check (same links, or all pairs disabled in the SRDF)")
-    return SelfCollision(name, pairs, activation, K, D, kappa)
+    return SelfCollision(name, pairs, activation, K, D, kappa, delta)
 
 
 def _tasks(rd: _Reader, top: dict, robot: RobotModel, shape: str, world: list[Obstacle]) -> list[Task]:

@@ -58,7 +58,7 @@ def not_ok(task, state) -> int:
     """How many pairs the kernel hands to python-fcl at this state."""
     P = task._plan
     W, Ob = P.placements(state), P.obstacle_rows(state.t)
-    return int((~kd.pair_hits(W, Ob, P.ei, P.ef, P.pairs)[4]).sum())
+    return int((~kd.pair_hits(W, Ob, P.ei, P.ef, P.pairs, task.delta)[5]).sum())
 
 
 @pytest.fixture(scope="module")

@@ -258,15 +258,115 @@ def capsule_box(a0, a1, ra, R, t, h):
     return True, status == 1, dist - ra, _sub(sw, _scale(n, ra)), cw, n
 
 
+# --- smooth witnesses near parallel (nscli.geometry.blend) --------------------------------------
+
+@njit
+def _point_segment(x, p, q):
+    """geometry._point_segment: the point of [p, q] closest to x."""
+    dd = _sub(q, p)
+    a = _dot(dd, dd)
+    if a <= EPS:
+        return p
+    return _add(p, _scale(dd, _clamp01(_dot(_sub(x, p), dd) / a)))
+
+
+@njit
+def _blend(dseg, fg, fa, fb, m, delta, ra, rb):
+    """geometry.blend of m features (fg distances, fa, fb points on the axes): (h, shift,
+    pa (2, 3), pb (2, 3), n (2, 3)); h = 0 where the exact witness stands alone."""
+    pa = np.zeros((2, 3))
+    pb = np.zeros((2, 3))
+    n = np.zeros((2, 3))
+    if delta <= 0.0 or dseg <= EPS or m < 2:
+        return 0.0, 0.0, pa, pb, n
+    i1, i2 = -1, -1
+    u1, u2 = np.inf, np.inf
+    for i in range(m):
+        u = max(fg[i] - dseg, 0.0)
+        if u < u1:
+            i2, u2 = i1, u1
+            i1, u1 = i, u
+        elif u < u2:
+            i2, u2 = i, u
+    hh = 1.0 - (u1 + u2) / delta
+    if hh <= 0.0 or fg[i1] <= EPS or fg[i2] <= EPS:
+        return 0.0, 0.0, pa, pb, n
+    for r in range(2):
+        i = i1 if r == 0 else i2
+        for c in range(3):
+            nc = (fa[i, c] - fb[i, c]) / fg[i]
+            n[r, c] = nc
+            pa[r, c] = fa[i, c] - ra * nc
+            pb[r, c] = fb[i, c] + rb * nc
+    return hh, 0.25 * delta * hh * hh, pa, pb, n
+
+
+@njit
+def capsule_capsule_blend(a0, a1, ra, b0, b1, rb, dseg, delta):
+    """geometry.capsule_capsule_features + blend."""
+    fg = np.empty(4)
+    fa = np.empty((4, 3))
+    fb = np.empty((4, 3))
+    da, db = _sub(a1, a0), _sub(b1, b0)
+    if _dot(da, da) <= EPS or _dot(db, db) <= EPS:
+        return _blend(dseg, fg, fa, fb, 0, delta, ra, rb)
+    for i in range(4):
+        if i < 2:
+            x = a0 if i == 0 else a1
+            c = _point_segment(x, b0, b1)
+            xa, xb = x, c
+        else:
+            x = b0 if i == 2 else b1
+            c = _point_segment(x, a0, a1)
+            xa, xb = c, x
+        fg[i] = _norm(_sub(xa, xb))
+        for k in range(3):
+            fa[i, k] = xa[k]
+            fb[i, k] = xb[k]
+    return _blend(dseg, fg, fa, fb, 4, delta, ra, rb)
+
+
+@njit
+def capsule_box_blend(a0, a1, ra, R, t, h, dseg, delta):
+    """geometry.capsule_box_features + blend (a the capsule, b the box)."""
+    fg = np.empty(10)
+    fa = np.empty((10, 3))
+    fb = np.empty((10, 3))
+    p = _mtv(R, _sub(a0, t))
+    q = _mtv(R, _sub(a1, t))
+    dd = _sub(q, p)
+    if _dot(dd, dd) <= EPS:
+        return _blend(dseg, fg, fa, fb, 0, delta, ra, 0.0)
+    m = 0
+    for i in range(10):
+        if i < 2:
+            x = p if i == 0 else q
+            c = _clip(x, h)
+        else:
+            j = i - 2  # corners in the order of geometry.capsule_box_features: x slowest
+            c = ((2.0 * (j // 4) - 1.0) * h[0], (2.0 * ((j // 2) % 2) - 1.0) * h[1], (2.0 * (j % 2) - 1.0) * h[2])
+            x = _point_segment(c, p, q)
+        fg[m] = _norm(_sub(x, c))
+        xw = _add(_mv(R, x), t)
+        cw = _add(_mv(R, c), t)
+        for k in range(3):
+            fa[m, k] = xw[k]
+            fb[m, k] = cw[k]
+        m += 1
+    return _blend(dseg, fg, fa, fb, m, delta, ra, 0.0)
+
+
 # --- all pairs of a constraint --------------------------------------------------------------
 
 @njit
-def pair_hits(W, Ob, ei, ef, pairs):
-    """Signed distance, nearest points, normal (b to a) and culling lower bound of every pair.
+def pair_hits(W, Ob, ei, ef, pairs, delta):
+    """Signed distance, nearest points, normal (b to a) and culling lower bound of every pair,
+    and its smooth witnesses (geometry.pair_blend, band delta).
 
-    Returns d (k,), pa, pb, n (k, 3), ok (k,), fast (k,), lower (k,); rows with ok False
-    (type FALLBACK, or a capsule axis touching a box) are for python-fcl; fast: a
-    capsule-box pair on the one-slab fast path.
+    Returns d (k,) the smooth distances, dt (k,) the true ones, pa, pb, n (k, 3), ok (k,),
+    fast (k,), lower (k,), hb (k,) the blends' h (0: none), fpa, fpb, fn (k, 2, 3) their
+    feature witnesses; rows with ok False (type FALLBACK, or a capsule axis touching a
+    box) are for python-fcl; fast: a capsule-box pair on the one-slab fast path.
     """
     E = ei.shape[0]
     ends = np.empty((E, 2, 3))  # capsule ends in the world
@@ -294,37 +394,66 @@ def pair_hits(W, Ob, ei, ef, pairs):
                 bt[e, i] = x[i]
     K = pairs.shape[0]
     d = np.zeros(K)
+    dt = np.zeros(K)
+    hb = np.zeros(K)
+    fpa = np.zeros((K, 2, 3))
+    fpb = np.zeros((K, 2, 3))
+    fn = np.zeros((K, 2, 3))
     pa = np.zeros((K, 3))
     pb = np.zeros((K, 3))
     n = np.zeros((K, 3))
     ok = np.zeros(K, dtype=np.bool_)
     fast = np.zeros(K, dtype=np.bool_)
     lower = np.empty(K)
+    none = np.zeros((2, 3))
     for k in range(K):
         a, b, typ = pairs[k, 0], pairs[k, 1], pairs[k, 2]
+        ba, bb, bn = none, none, none
         lower[k] = _norm(_sub(_row(cen, a), _row(cen, b))) - ef[a, BOUND] - ef[b, BOUND]
+        bh, shift = 0.0, 0.0
         if typ == CC:
             dk, xa, xb, nk = capsule_capsule(_row(ends[a], 0), _row(ends[a], 1), ef[a, RAD],
                                              _row(ends[b], 0), _row(ends[b], 1), ef[b, RAD])
             good, quick = True, False
+            if delta > 0.0:
+                bh, shift, ba, bb, bn = capsule_capsule_blend(_row(ends[a], 0), _row(ends[a], 1), ef[a, RAD],
+                                                              _row(ends[b], 0), _row(ends[b], 1), ef[b, RAD],
+                                                              dk + ef[a, RAD] + ef[b, RAD], delta)
         elif typ == CB:
+            hb_ = (ef[b, HALF], ef[b, HALF + 1], ef[b, HALF + 2])
             good, quick, dk, xa, xb, nk = capsule_box(_row(ends[a], 0), _row(ends[a], 1), ef[a, RAD], bR[b], _row(bt, b),
-                                               (ef[b, HALF], ef[b, HALF + 1], ef[b, HALF + 2]))
+                                                      hb_)
+            if good and delta > 0.0:
+                bh, shift, ba, bb, bn = capsule_box_blend(_row(ends[a], 0), _row(ends[a], 1), ef[a, RAD], bR[b],
+                                                          _row(bt, b), hb_, dk + ef[a, RAD], delta)
         elif typ == BC:  # the capsule is b: swap back (geometry.pair_distance)
+            ha_ = (ef[a, HALF], ef[a, HALF + 1], ef[a, HALF + 2])
             good, quick, dk, xb, xa, nk = capsule_box(_row(ends[b], 0), _row(ends[b], 1), ef[b, RAD], bR[a], _row(bt, a),
-                                               (ef[a, HALF], ef[a, HALF + 1], ef[a, HALF + 2]))
+                                                      ha_)
             nk = (-nk[0], -nk[1], -nk[2])
+            if good and delta > 0.0:
+                bh, shift, bb, ba, bn = capsule_box_blend(_row(ends[b], 0), _row(ends[b], 1), ef[b, RAD], bR[a],
+                                                          _row(bt, a), ha_, dk + ef[b, RAD], delta)
+                bn = -bn
         else:
             continue
         if good:
             ok[k] = True
             fast[k] = quick
-            d[k] = dk
+            dt[k] = dk
+            d[k] = dk - shift if bh > 0.0 else dk
             for i in range(3):
                 pa[k, i] = xa[i]
                 pb[k, i] = xb[i]
                 n[k, i] = nk[i]
-    return d, pa, pb, n, ok, fast, lower
+            if bh > 0.0:
+                hb[k] = bh
+                for r in range(2):
+                    for i in range(3):
+                        fpa[k, r, i] = ba[r, i]
+                        fpb[k, r, i] = bb[r, i]
+                        fn[k, r, i] = bn[r, i]
+    return d, dt, pa, pb, n, ok, fast, lower, hb, fpa, fpb, fn
 
 
 @njit
@@ -440,21 +569,26 @@ def _pairwise_sum(w, m):
 
 
 @njit
-def soft_min(d, pa, pb, n, vb, ja, jb, order, kappa, J, origins, masks, v):
+def soft_min(d, dt, pa, pb, n, hb, fpa, fpb, fn, vb, ja, jb, order, kappa, J, origins, masks, v):
     """The soft minimum over the candidates ``order`` (indices into the pair arrays, in the
     reference's order) and its gradient.
 
+    d, dt: smooth and true distances; hb, fpa, fpb, fn: the smooth witnesses (pair_hits);
     ja, jb: joint slot of each pair's sides (-1: an obstacle); origins (u, 3): the slots'
     joint origins; J: data.J (6, n), world frame; masks (u, n): support of each slot.
-    Returns z, d_min, z', J_d (1, n), points (2, 3) = nearest points of the closest pair.
+    Returns z, the true minimum distance, z', J_d (1, n), points (2, 3) = nearest points
+    of the closest pair.
     """
     m = order.shape[0]
     k0 = order[0]
     dmin = d[k0]
+    dtrue = dt[k0]
     for i in range(1, m):  # np.argmin: the first of equal minima
         if d[order[i]] < dmin:
             k0 = order[i]
             dmin = d[k0]
+        if dt[order[i]] < dtrue:
+            dtrue = dt[order[i]]
     sel = np.empty(m, dtype=np.int64)
     w = np.empty(m)
     if kappa > 0.0 and m > 1:
@@ -484,21 +618,29 @@ def soft_min(d, pa, pb, n, vb, ja, jb, order, kappa, J, origins, masks, v):
     nu = 0
     for i in range(ns):
         k = sel[i]
-        for side in range(2):
-            j = ja[k] if side == 0 else jb[k]
-            if j < 0:
-                continue
-            sign = 1.0 if side == 0 else -1.0
-            pt = _row(pa, k) if side == 0 else _row(pb, k)
-            wn = _scale(_row(n, k), sign * w[i])
-            cr = _cross(wn, _sub(pt, _row(origins, j)))
-            for c in range(3):
-                lin[j, c] += wn[c]
-                ang[j, c] += cr[c]
-            if not used[j]:
-                used[j] = True
-                seq[nu] = j
-                nu += 1
+        nw = 1 if hb[k] <= 0.0 else 3  # the exact witness, then the blend's two features
+        for r in range(nw):
+            om = 1.0 if r == 0 and nw == 1 else (1.0 - hb[k] if r == 0 else 0.5 * hb[k])
+            for side in range(2):
+                j = ja[k] if side == 0 else jb[k]
+                if j < 0:
+                    continue
+                sign = 1.0 if side == 0 else -1.0
+                if r == 0:
+                    pt = _row(pa, k) if side == 0 else _row(pb, k)
+                    nk = _row(n, k)
+                else:
+                    pt = _row(fpa[k], r - 1) if side == 0 else _row(fpb[k], r - 1)
+                    nk = _row(fn[k], r - 1)
+                wn = _scale(nk, sign * w[i]) if nw == 1 else _scale(nk, sign * w[i] * om)
+                cr = _cross(wn, _sub(pt, _row(origins, j)))
+                for c in range(3):
+                    lin[j, c] += wn[c]
+                    ang[j, c] += cr[c]
+                if not used[j]:
+                    used[j] = True
+                    seq[nu] = j
+                    nu += 1
     nv = J.shape[1]
     Jd = np.zeros((1, nv))
     for ii in range(nu):
@@ -514,7 +656,15 @@ def soft_min(d, pa, pb, n, vb, ja, jb, order, kappa, J, origins, masks, v):
     zobs = 0.0
     for i in range(ns):
         k = sel[i]
-        zobs += w[i] * _dot(_row(n, k), _row(vb, k))
+        vk = _row(vb, k)
+        if hb[k] <= 0.0:
+            nv_k = _dot(_row(n, k), vk)
+        else:  # the reference's sum over its three witnesses, in order
+            nv_k = 0.0
+            nv_k += (1.0 - hb[k]) * _dot(_row(n, k), vk)
+            nv_k += (0.5 * hb[k]) * _dot(_row(fn[k], 0), vk)
+            nv_k += (0.5 * hb[k]) * _dot(_row(fn[k], 1), vk)
+        zobs += w[i] * nv_k
     zdot = 0.0
     for c in range(nv):
         zdot += Jd[0, c] * v[c]
@@ -523,21 +673,22 @@ def soft_min(d, pa, pb, n, vb, ja, jb, order, kappa, J, origins, masks, v):
     for i in range(3):
         pts[0, i] = pa[k0, i]
         pts[1, i] = pb[k0, i]
-    return z, dmin, zdot, Jd, pts
+    return z, dtrue, zdot, Jd, pts
 
 
 @njit
-def evaluate(W, Ob, ei, ef, pairs, slots, by_lower, kappa, J, masks, v):
+def evaluate(W, Ob, ei, ef, pairs, slots, by_lower, kappa, delta, J, masks, v):
     """pair_hits, candidate_order and soft_min, for constraints whose pairs all have closed
     forms. Returns (ok, z, d_min, z', J_d, points); ok is False when a capsule axis
     touches a box (then nothing else is valid: evaluate those pairs with python-fcl).
     """
-    d, pa, pb, n, ok, fast, lower = pair_hits(W, Ob, ei, ef, pairs)
+    d, dt, pa, pb, n, ok, fast, lower, hb, fpa, fpb, fn = pair_hits(W, Ob, ei, ef, pairs, delta)
     nv = J.shape[1]
     for k in range(pairs.shape[0]):
         if not ok[k]:
             return False, 0.0, 0.0, 0.0, np.zeros((1, nv)), np.zeros((2, 3))
     order = candidate_order(pairs, fast, lower, by_lower)
     ja, jb, vb = pair_sides(ei, pairs, Ob)
-    z, dmin, zdot, Jd, pts = soft_min(d, pa, pb, n, vb, ja, jb, order, kappa, J, origins(W, slots), masks, v)
+    z, dmin, zdot, Jd, pts = soft_min(d, dt, pa, pb, n, hb, fpa, fpb, fn, vb, ja, jb, order, kappa, J,
+                                      origins(W, slots), masks, v)
     return True, z, dmin, zdot, Jd, pts

@@ -29,13 +29,16 @@ import ctypes
 import numpy as np
 import pinocchio as pin
 
-from ..geometry import FclObject, Shape, capsules_box_batch, pair_distance
+from ..geometry import Blend, FclObject, Shape, blend, capsule_box_features, capsules_box_batch, pair_blend, pair_distance
 from ..kernels import compiled
 from ..kernels import distance as kd
 from ..robot import Body
 from ..state import State
 from ..world import Obstacle
 from .base import TaskEval, UnilateralConstraint
+
+
+WITNESS_BAND = 0.01  # default delta [m] of the smooth witnesses (nscli.geometry.blend): bias <= delta/4
 
 
 def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -64,9 +67,10 @@ class _DistanceConstraint(UnilateralConstraint):
     Pairs whose bounding spheres are farther than d_min + 20 kappa are skipped.
     """
 
-    def __init__(self, name, activation, K, D, smoothing: float) -> None:
+    def __init__(self, name, activation, K, D, smoothing: float, witness_band: float = 0.0) -> None:
         super().__init__(name, activation, K, D)
         self.kappa = float(smoothing)
+        self.delta = float(witness_band)  # delta of nscli.geometry.blend [m] (0: exact witnesses)
         self._plan: _Plan | None = None  # set by subclasses when the kernels are compiled
 
     def _evaluate_compiled(self, state: State) -> TaskEval:
@@ -78,23 +82,24 @@ class _DistanceConstraint(UnilateralConstraint):
         ok = False
         if not P.fallback:
             ok, z, dmin, zdot, Jd, pts = kd.evaluate(W, Ob, P.ei, P.ef, P.pairs, P.slots, P.by_lower, self.kappa,
-                                                    J, masks, v)
+                                                    self.delta, J, masks, v)
         if not ok:  # pairs for python-fcl: the closed forms in the kernel, the rest here
-            d, pa, pb, n, good, fast, lower = kd.pair_hits(W, Ob, P.ei, P.ef, P.pairs)
+            d, dt, pa, pb, n, good, fast, lower, hb, fpa, fpb, fn = kd.pair_hits(W, Ob, P.ei, P.ef, P.pairs, self.delta)
             dmin = float(d[good].min()) if good.any() else np.inf
-            cut = 20.0 * self.kappa
+            cull = 20.0 * self.kappa + 0.25 * self.delta
             keep = []
             for k in kd.candidate_order(P.pairs, fast, lower, P.by_lower):
                 if not good[k]:
-                    if P.by_lower and lower[k] > dmin + cut:
+                    if P.by_lower and lower[k] > dmin + cull:
                         continue  # culled: it cannot be within the cut (as _hits)
                     hit = self._fcl_hit(state, int(k))
-                    d[k], pa[k], pb[k], n[k] = hit.d, hit.pa, hit.pb, hit.n
+                    d[k], dt[k], pa[k], pb[k], n[k] = hit.d, hit.d, hit.pa, hit.pb, hit.n
                     dmin = min(dmin, hit.d)
                 keep.append(k)
             ja, jb, vb = kd.pair_sides(P.ei, P.pairs, Ob)
-            z, dmin, zdot, Jd, pts = kd.soft_min(d, pa, pb, n, vb, ja, jb, np.array(keep, dtype=np.int64),
-                                                 self.kappa, J, kd.origins(W, P.slots), masks, v)
+            z, dmin, zdot, Jd, pts = kd.soft_min(d, dt, pa, pb, n, hb, fpa, fpb, fn, vb, ja, jb,
+                                                 np.array(keep, dtype=np.int64), self.kappa, J,
+                                                 kd.origins(W, P.slots), masks, v)
         ev = self.constraint_eval(Jd, z, zdot)
         return ev._replace(points=pts, distance=dmin)
 
@@ -106,6 +111,7 @@ class _DistanceConstraint(UnilateralConstraint):
         hits = []
         dmin = np.inf
         cut = 20.0 * self.kappa
+        cull = cut + 0.25 * self.delta  # a smooth distance is at most delta/4 below the true one
         order = []
         for item in pairs:
             a, _, (Rb, tb), sb, _, _, _ = item
@@ -114,28 +120,39 @@ class _DistanceConstraint(UnilateralConstraint):
             order.append((lower, Ra, ta, item))
         order.sort(key=lambda x: x[0])
         for lower, Ra, ta, (a, fa, (Rb, tb), sb, fb, b_joint, vb) in order:
-            if lower > dmin + cut:
+            if lower > dmin + cull:
                 break
             hit = pair_distance(a.shape, Ra, ta, fa, sb, Rb, tb, fb)
-            dmin = min(dmin, hit.d)
-            hits.append((hit, a, b_joint, vb))
-        return [h for h in hits if h[0].d <= dmin + cut], dmin
+            bl = pair_blend(a.shape, Ra, ta, sb, Rb, tb, hit, self.delta)
+            ds = hit.d - bl.shift if bl is not None else hit.d
+            dmin = min(dmin, ds)
+            hits.append((hit, a, b_joint, vb, bl, ds))
+        dtrue = min((h[0].d for h in hits), default=np.inf)
+        return [h for h in hits if h[5] <= dmin + cut or h[0].d <= dtrue], dmin
 
     def _eval(self, state: State, pairs) -> TaskEval:
         hits, _ = self._hits(state, pairs)
         return self._eval_hits(state, hits)
 
     def _eval_hits(self, state: State, hits) -> TaskEval:
-        """Soft minimum of a list of (Hit, body a, joint of b or None, velocity of b)."""
+        """Soft minimum of a list of (Hit, body a, joint of b or None, velocity of b, Blend or None,
+        smooth distance)."""
         zero = np.zeros(3)
         return self._eval_arrays(
             state,
-            np.array([h[0].d for h in hits]), np.array([h[0].pa for h in hits]), np.array([h[0].pb for h in hits]),
+            np.array([h[5] for h in hits]), np.array([h[0].pa for h in hits]), np.array([h[0].pb for h in hits]),
             np.array([h[0].n for h in hits]), [h[1].joint for h in hits], [h[2] for h in hits],
-            np.array([h[3] if h[3] is not None else zero for h in hits]))
+            np.array([h[3] if h[3] is not None else zero for h in hits]),
+            np.array([h[0].d for h in hits]), [h[4] for h in hits])
 
-    def _eval_arrays(self, state: State, d, pa, pb, n, ja, jb, vb) -> TaskEval:
-        """The soft minimum (class doc) of k candidate pairs given as arrays."""
+    def _eval_arrays(self, state: State, d, pa, pb, n, ja, jb, vb, dtrue=None, blends=None) -> TaskEval:
+        """The soft minimum (class doc) of k candidate pairs given as arrays: d the pairs'
+        smooth distances, dtrue the true ones (default d), blends their smooth witnesses
+        (:func:`nscli.geometry.blend`; None: the exact witness pa, pb, n alone)."""
+        if dtrue is None:
+            dtrue = d
+        if blends is None:
+            blends = [None] * len(d)
         k0 = int(np.argmin(d))
         dmin = float(d[k0])
         if self.kappa > 0.0 and len(d) > 1:
@@ -153,21 +170,31 @@ class _DistanceConstraint(UnilateralConstraint):
         lin: dict[int, np.ndarray] = {}
         ang: dict[int, np.ndarray] = {}
         oMi = state.data.oMi
-        for wp, i in zip(w, sel):
-            for joint, point, sign in ((ja[i], pa[i], 1.0), (jb[i], pb[i], -1.0)):
-                if joint is None:
-                    continue
-                wn = (sign * wp) * n[i]
-                lin[joint] = lin.get(joint, 0.0) + wn
-                ang[joint] = ang.get(joint, 0.0) + _cross3(wn, point - oMi[joint].translation)
+        nvb = np.einsum("ij,ij->i", n[sel], vb[sel])
+        for r, (wp, i) in enumerate(zip(w, sel)):
+            bl: Blend | None = blends[i]
+            if bl is None:
+                wits = ((1.0, pa[i], pb[i], n[i]),)
+            else:  # (1 - h) the exact witness, h/2 each feature
+                hh = 0.5 * bl.h
+                wits = ((1.0 - bl.h, pa[i], pb[i], n[i]), (hh, bl.pa[0], bl.pb[0], bl.n[0]),
+                        (hh, bl.pa[1], bl.pb[1], bl.n[1]))
+                nvb[r] = sum(om * float(nk @ vb[i]) for om, _, _, nk in wits)
+            for om, wpa, wpb, wnk in wits:
+                for joint, point, sign in ((ja[i], wpa, 1.0), (jb[i], wpb, -1.0)):
+                    if joint is None:
+                        continue
+                    wn = (sign * wp) * wnk if bl is None else (sign * wp * om) * wnk
+                    lin[joint] = lin.get(joint, 0.0) + wn
+                    ang[joint] = ang.get(joint, 0.0) + _cross3(wn, point - oMi[joint].translation)
         Jd = np.zeros(state.n)
         for joint in lin:
             J = pin.getJointJacobian(state.model, state.data, joint, pin.LOCAL_WORLD_ALIGNED)
             Jd += lin[joint] @ J[:3] - ang[joint] @ J[3:]
-        zdot_obs = float(w @ np.einsum("ij,ij->i", n[sel], vb[sel]))
+        zdot_obs = float(w @ nvb)
         zdot = float(Jd @ state.v) - zdot_obs
         ev = self.constraint_eval(Jd[None, :], float(z), zdot)
-        return ev._replace(points=np.vstack([pa[k0], pb[k0]]), distance=dmin)
+        return ev._replace(points=np.vstack([pa[k0], pb[k0]]), distance=float(np.min(dtrue)))
 
 
 class Collision(_DistanceConstraint):
@@ -175,8 +202,9 @@ class Collision(_DistanceConstraint):
 
     kind = "collision"
 
-    def __init__(self, name, bodies: list[Body], obstacles: list[Obstacle], activation, K, D, smoothing=0.0) -> None:
-        super().__init__(name, activation, K, D, smoothing)
+    def __init__(self, name, bodies: list[Body], obstacles: list[Obstacle], activation, K, D, smoothing=0.0,
+                 witness_band=0.0) -> None:
+        super().__init__(name, activation, K, D, smoothing, witness_band)
         self.bodies = bodies
         self.obstacles = obstacles
         self._fa = {id(b): FclObject(b.shape) for b in bodies}
@@ -213,20 +241,26 @@ class Collision(_DistanceConstraint):
                 idx = np.nonzero(ok)[0]
                 if idx.size:
                     ja = [caps[i].joint for i in idx]
+                    bls = [blend(float(d[i]) + float(self._radii[i]), capsule_box_features(A0[i], A1[i], R, p, ob.shape.h),
+                                 self.delta, float(self._radii[i]), 0.0) if self.delta > 0.0 else None for i in idx]
                     chunks.append((d[idx], pa[idx], pb[idx], n[idx], ja, [None] * idx.size,
-                                   np.broadcast_to(v, (idx.size, 3))))
+                                   np.broadcast_to(v, (idx.size, 3)), bls))
                 todo += [caps[i] for i in np.nonzero(~ok)[0]]
             else:
                 todo += caps
             for a in todo:
                 Ra, ta = body_pose(state, a)
                 h = pair_distance(a.shape, Ra, ta, self._fa[id(a)], ob.shape, R, p, ob.fcl)
-                chunks.append((np.array([h.d]), h.pa[None], h.pb[None], h.n[None], [a.joint], [None], v[None]))
+                bl = pair_blend(a.shape, Ra, ta, ob.shape, R, p, h, self.delta)
+                chunks.append((np.array([h.d]), h.pa[None], h.pb[None], h.n[None], [a.joint], [None], v[None], [bl]))
+        dtrue = np.concatenate([c[0] for c in chunks])
+        blends = [b for c in chunks for b in c[7]]
+        ds = np.array([x - b.shift if b is not None else x for x, b in zip(dtrue, blends)])
         return self._eval_arrays(
-            state, np.concatenate([c[0] for c in chunks]), np.concatenate([c[1] for c in chunks]),
+            state, ds, np.concatenate([c[1] for c in chunks]),
             np.concatenate([c[2] for c in chunks]), np.concatenate([c[3] for c in chunks]),
             [j for c in chunks for j in c[4]], [j for c in chunks for j in c[5]],
-            np.concatenate([c[6] for c in chunks]))
+            np.concatenate([c[6] for c in chunks]), dtrue, blends)
 
     def _fcl_hit(self, state: State, k: int):
         assert self._plan is not None
@@ -242,8 +276,9 @@ class SelfCollision(_DistanceConstraint):
 
     kind = "self_collision"
 
-    def __init__(self, name, pairs: list[tuple[Body, Body]], activation, K, D, smoothing=0.0) -> None:
-        super().__init__(name, activation, K, D, smoothing)
+    def __init__(self, name, pairs: list[tuple[Body, Body]], activation, K, D, smoothing=0.0,
+                 witness_band=0.0) -> None:
+        super().__init__(name, activation, K, D, smoothing, witness_band)
         self.pairs = pairs
         self._f = {}
         for a, b in pairs:
