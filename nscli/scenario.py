@@ -338,6 +338,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
 
     world = _world(rd, top, base)
     tasks = _tasks(rd, top, robot, shape, world)
+    _check_bands(rd, top["tasks"], tasks, robot, q0)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
     levels = _levels(rd, top["tasks"])
@@ -667,6 +668,41 @@ def _activation(rd: _Reader, node: dict, path: str, shape: str, kind: str) -> Ac
         start=end if "start" in one else None, full=end if "full" in one else None,
         n_max=n_max, increasing=direction == "increasing", shape=shape,
     )
+
+
+def _check_bands(rd: _Reader, nodes: list, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:
+    """Refuse activation bands that turn a constraint around (issue 14): a distance
+    activates as it shrinks (full < start: the potential pushes away from contact); a
+    joint end stop lies between the initial posture and the limit it guards (start < full
+    <= upper limit with q0 below full, or lower limit <= full < start with q0 above)."""
+    for i, (node, task) in enumerate(zip(nodes, tasks)):
+        kind = node.get("kind") if isinstance(node, dict) else None
+        act = getattr(task, "activation", None)
+        if act is None or kind not in ("collision", "self_collision", "joint_limit"):
+            continue
+        p = f"tasks[{i}].activation"
+        s, f = act.start, act.full
+        if kind != "joint_limit":
+            if not f < s:
+                rd.fail(p, f"a distance band needs full < start (it activates as the distance shrinks), got "
+                           f"start={s:g}, full={f:g}: reversed, the potential would pull toward contact")
+            continue
+        j = task.j
+        lo, hi, qj, jn = float(robot.lower[j]), float(robot.upper[j]), float(q0[j]), robot.joint_names[j]
+        if f > s:  # an upper end stop
+            if np.isfinite(hi) and f > hi:
+                rd.fail(p, f"an upper end stop (start < full) must reach full by the limit of {jn} "
+                           f"({hi:g}), got full={f:g}")
+            if qj >= f:
+                rd.fail(p, f"an upper end stop (start < full) must lie above the initial posture of {jn} "
+                           f"(q0 = {qj:g}), got start={s:g}, full={f:g}; for a lower stop give full < start")
+        else:  # a lower end stop
+            if np.isfinite(lo) and f < lo:
+                rd.fail(p, f"a lower end stop (full < start) must reach full by the limit of {jn} "
+                           f"({lo:g}), got full={f:g}")
+            if qj <= f:
+                rd.fail(p, f"a lower end stop (full < start) must lie below the initial posture of {jn} "
+                           f"(q0 = {qj:g}), got start={s:g}, full={f:g}; for an upper stop give start < full")
 
 
 def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str) -> Reference:
