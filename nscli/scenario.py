@@ -28,7 +28,7 @@ from .tasks import KINDS, CartesianTask, Collision, JointLimit, JointTask, Manip
 from .tasks.base import Compliance
 from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
 from .tasks.collision import WITNESS_BAND
-from .trajectory import Reference
+from .trajectory import PLANES, Circle, Reference
 from .world import Obstacle
 
 SCHEMA = 1
@@ -606,7 +606,7 @@ def _task(rd, node, path, kind, name, robot: RobotModel, shape) -> Task:
         parts = [f"{npos} position value(s) for {[a for a in POSITION_AXES if a in axes]} [m]"] if npos else []
         parts += ["roll, pitch, yaw [rad]"] if ref_dim > npos else []
         what = " (" + " + ".join(parts) + ")"
-        ref = _reference(rd, node, path, ref_dim, what)
+        ref = _reference(rd, node, path, ref_dim, what, npos if ref_dim > npos else None)
         K = rd.gains(node, "stiffness", path, len(rows), what=f" (one per axis {axes})")
         D = rd.gains(node, "damping", path, len(rows), what=f" (one per axis {axes})")
         return CartesianTask(name, kind, robot.frame_id(frame), rows, K, D, ref)
@@ -705,14 +705,27 @@ def _check_bands(rd: _Reader, nodes: list, tasks: list[Task], robot: RobotModel,
                            f"(q0 = {qj:g}), got start={s:g}, full={f:g}; for an upper stop give start < full")
 
 
-def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str) -> Reference:
+def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:
+    """A constant or moving reference of dim values; rpy_at: index of an rpy triple in them
+    (a pose task's orientation), which `rotation: slerp` interpolates on SO(3)."""
     if ("target" in node) == ("trajectory" in node):
         rd.fail(path, "give exactly one of `target` (constant) or `trajectory`")
     if "target" in node:
         return Reference.constant(rd.vector(node, "target", path, dim, what=what))
     p = f"{path}.trajectory"
-    tr = rd.mapping(node["trajectory"], p, {"kind", "waypoints"})
-    kind = rd.choice(tr, "kind", p, ["linear", "min_jerk"], "min_jerk")
+    tr = rd.mapping(node["trajectory"], p, {"kind", "waypoints", "rotation", "center", "radius", "plane", "period",
+                                            "start", "phase", "ramp", "rpy"})
+    kind = rd.choice(tr, "kind", p, ["linear", "min_jerk", "spline", "circle"], "min_jerk")
+    if kind == "circle":
+        return _circle(rd, tr, p, dim, rpy_at)
+    for key in ("center", "radius", "plane", "period", "start", "phase", "ramp", "rpy"):
+        if key in tr:
+            rd.fail(f"{p}.{key}", f"belongs to `kind: circle`, not {kind!r}")
+    rotation = rd.choice(tr, "rotation", p, ["rpy", "slerp"], "rpy")
+    if rotation == "slerp" and rpy_at is None:
+        rd.fail(f"{p}.rotation", "slerp interpolates an orientation: only for tasks with roll, pitch, yaw values")
+    if rotation == "slerp" and kind == "spline":
+        rd.fail(f"{p}.rotation", "slerp is available with `kind: linear` or `min_jerk` (not spline yet)")
     wps = rd.get(tr, "waypoints", p)
     if not isinstance(wps, list) or len(wps) < 2:
         rd.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")
@@ -725,4 +738,25 @@ def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str) -> Refer
             rd.fail(f"{wpath}.t", f"times must increase strictly ({t} after {times[-1]})")
         times.append(t)
         values.append(rd.vector(wp, "value", wpath, dim, what=what))
-    return Reference(kind, tuple(times), np.array(values))
+    return Reference(kind, tuple(times), np.array(values), rotation=rpy_at if rotation == "slerp" else None)
+
+
+def _circle(rd: _Reader, tr: dict, p: str, dim: int, rpy_at: int | None) -> Reference:
+    """kind: circle: center, radius, plane (xy|yz|zx|xz), period, start, phase, ramp; rpy for a pose task."""
+    if dim not in (3, 6) or (dim == 6 and rpy_at != 3):
+        rd.fail(f"{p}.kind", "a circle is a path of positions: for x, y, z references (all three position axes, "
+                             "and `rpy` for a pose task)")
+    if "waypoints" in tr or "rotation" in tr:
+        rd.fail(p, "a circle takes center, radius, plane, period (and start, phase, ramp), no waypoints or rotation")
+    center = rd.vector(tr, "center", p, 3)
+    radius = rd.number(tr, "radius", p, positive=True)
+    plane = rd.choice(tr, "plane", p, list(PLANES), "xy")
+    period = rd.number(tr, "period", p, positive=True)
+    circ = Circle(center, radius, np.array(PLANES[plane][0]), np.array(PLANES[plane][1]), period,
+                  rd.number(tr, "start", p, 0.0, nonneg=True), rd.number(tr, "phase", p, 0.0),
+                  rd.number(tr, "ramp", p, 0.25 * period, nonneg=True))
+    rest = rd.vector(tr, "rpy", p, 3) if dim == 6 else np.zeros(0)
+    if dim == 3 and "rpy" in tr:
+        rd.fail(f"{p}.rpy", "only for a pose task (x, y, z and roll, pitch, yaw)")
+    x0 = np.concatenate([center + radius * (np.cos(circ.phase) * circ.e1 + np.sin(circ.phase) * circ.e2), rest])
+    return Reference("circle", (circ.t0,), x0[None, :], circle=circ)

@@ -1,27 +1,138 @@
 """Reference trajectories of task coordinates.
 
-A reference is constant, or interpolated between waypoints ``(t_k, x_k)``: linearly, or
-with a minimum-jerk profile per segment (rest to rest, s(u) = 10u^3 - 15u^4 + 6u^5).
+A reference is constant, or interpolated between waypoints ``(t_k, x_k)``:
+
+- ``linear``; ``min_jerk`` (rest to rest per segment, s(u) = 10u^3 - 15u^4 + 6u^5: it
+  stops at every waypoint);
+- ``spline``: through the waypoints without stopping, a piecewise quintic with
+  continuous position, velocity, acceleration, jerk and snap at the inner waypoints
+  (C^4) and rest (zero velocity and acceleration) at the first and the last, so that it
+  joins the holds before and after C^2; with two waypoints it is ``min_jerk``;
+- ``circle`` (positions): center c, radius r, a plane spanned by unit e1, e2, period T,
+  from t0 and start angle phi0: x = c + r (cos th e1 + sin th e2), with the angular speed
+  ramped in from rest over ``ramp`` seconds by a minimum-jerk speed profile (C^2).
+
+Orientation parts given as roll-pitch-yaw may be interpolated on SO(3) (``rotation:
+slerp``): R(t) = R_k Exp(s(u) Log(R_k^T R_k+1)) with the segment's time profile s of
+``linear`` or ``min_jerk``, the angular velocity R_k s'(u) Log(...) (world frame) turned
+into rpy rates through the inverse rpy Jacobian (Pinocchio); the rpy values are
+Pinocchio's matrixToRpy of R(t).
+
 Before the first waypoint the reference holds the first value, after the last the last.
 """
 
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
-KINDS = ("constant", "linear", "min_jerk")
+KINDS = ("constant", "linear", "min_jerk", "spline", "circle")
+PLANES = {"xy": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), "yz": ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+          "zx": ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0)), "xz": ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))}
+
+
+def _quintic(p0, v0, a0, p1, v1, a1, T: float) -> np.ndarray:
+    """Coefficients c0..c5 in u = (t - t0) / T of the quintic with the given position,
+    velocity and acceleration at both ends (rows: coefficient, columns: dimensions)."""
+    dp = p1 - p0
+    return np.array([
+        p0, v0 * T, 0.5 * a0 * T * T,
+        10.0 * dp - (6.0 * v0 + 4.0 * v1) * T - (1.5 * a0 - 0.5 * a1) * T * T,
+        -15.0 * dp + (8.0 * v0 + 7.0 * v1) * T + (1.5 * a0 - a1) * T * T,
+        6.0 * dp - 3.0 * (v0 + v1) * T - 0.5 * (a0 - a1) * T * T,
+    ])
+
+
+def spline_coefficients(times, values: np.ndarray) -> np.ndarray:
+    """(k-1, 6, m): the quintic pieces of the C^4 spline through (times, values) with zero
+    velocity and acceleration at both ends. The inner knots' velocities and accelerations
+    solve the linear conditions jerk and snap continuous (built by superposition: the
+    pieces are linear in the knot data)."""
+    t = np.asarray(times, dtype=float)
+    P = np.asarray(values, dtype=float)
+    k, m = P.shape
+    T = np.diff(t)
+    ni = k - 2  # inner knots: unknowns v_i, a_i
+    if ni <= 0:
+        z = np.zeros(m)
+        return np.array([_quintic(P[0], z, z, P[1], z, z, T[0])])
+
+    def pieces(V, A, Pk):
+        return [_quintic(Pk[i], V[i], A[i], Pk[i + 1], V[i + 1], A[i + 1], T[i]) for i in range(k - 1)]
+
+    def mismatch(V, A, Pk):
+        """Jerk and snap jumps at the inner knots, (2 ni, m)."""
+        cs = pieces(V, A, Pk)
+        out = []
+        for i in range(1, k - 1):
+            c, d = cs[i - 1], cs[i]
+            T0, T1 = T[i - 1], T[i]
+            jerk_end = (6.0 * c[3] + 24.0 * c[4] + 60.0 * c[5]) / T0 ** 3
+            snap_end = (24.0 * c[4] + 120.0 * c[5]) / T0 ** 4
+            out += [jerk_end - 6.0 * d[3] / T1 ** 3, snap_end - 24.0 * d[4] / T1 ** 4]
+        return np.array(out)
+
+    Z = np.zeros((k, m))
+    b = -mismatch(Z, Z, P)  # the affine part
+    M = np.zeros((2 * ni, 2 * ni))
+    P0 = np.zeros((k, m))
+    for j in range(2 * ni):  # the linear part, column by column (one dimension suffices)
+        V, A = np.zeros((k, 1)), np.zeros((k, 1))
+        (V if j % 2 == 0 else A)[1 + j // 2, 0] = 1.0
+        M[:, j] = mismatch(V, A, P0[:, :1])[:, 0]
+    x = np.linalg.solve(M, b)
+    V, A = np.zeros((k, m)), np.zeros((k, m))
+    V[1:-1], A[1:-1] = x[0::2], x[1::2]
+    return np.array(pieces(V, A, P))
+
+
+@dataclass(frozen=True)
+class Circle:
+    center: np.ndarray
+    radius: float
+    e1: np.ndarray
+    e2: np.ndarray
+    period: float
+    t0: float = 0.0
+    phase: float = 0.0
+    ramp: float = 0.0
+
+    def angle(self, t: float) -> tuple[float, float]:
+        """(theta, theta'): speed w = 2 pi / T reached from rest over ``ramp`` with
+        w(t) = w s(u), s the minimum-jerk profile, theta its integral."""
+        w = 2.0 * math.pi / self.period
+        tau = t - self.t0
+        if tau <= 0.0:
+            return self.phase, 0.0
+        R = self.ramp
+        if R > 0.0 and tau < R:
+            u = tau / R
+            return (self.phase + w * R * u ** 4 * (2.5 - 3.0 * u + u * u),
+                    w * u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u))
+        return self.phase + w * (0.5 * R + (tau - R)), w  # the ramp's integral is R / 2
 
 
 @dataclass(frozen=True)
 class Reference:
-    """x_d(t) and its time derivative; ``times`` strictly increasing."""
+    """x_d(t) and its time derivative; ``times`` strictly increasing.
+
+    ``rotation``: index of an rpy triple in the values interpolated on SO(3) (slerp), or
+    None; ``circle``: the circle of a ``circle`` reference (the values hold its start
+    point and the fixed rest: an rpy triple of a pose task)."""
 
     kind: str
     times: tuple[float, ...]
     values: np.ndarray  # (k, m)
+    rotation: int | None = None
+    circle: Circle | None = None
+    _coef: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.kind == "spline":
+            object.__setattr__(self, "_coef", spline_coefficients(self.times, self.values))
 
     @classmethod
     def constant(cls, value: np.ndarray) -> Reference:
@@ -34,6 +145,8 @@ class Reference:
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(x_d(t), xdot_d(t)); arrays of shape (m,)."""
         vals = self.values
+        if self.kind == "circle":
+            return self._circle(t)
         if self.kind == "constant" or t <= self.times[0]:
             return vals[0], np.zeros(self.dim)
         if t >= self.times[-1]:
@@ -42,10 +155,43 @@ class Reference:
         t0, t1 = self.times[k], self.times[k + 1]
         T = t1 - t0
         u = (t - t0) / T
+        if self.kind == "spline":
+            c = self._coef[k]  # type: ignore[index]
+            x = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
+            xd = (c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * 5.0 * c[5])))) / T
+            return x, xd
         dx = vals[k + 1] - vals[k]
         if self.kind == "linear":
             s, ds = u, 1.0 / T
         else:
             s = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
             ds = 30.0 * u * u * (1.0 - u) * (1.0 - u) / T
-        return vals[k] + s * dx, ds * dx
+        x, xd = vals[k] + s * dx, ds * dx
+        if self.rotation is not None:
+            x, xd = x.copy(), xd.copy()
+            r = self.rotation
+            x[r:r + 3], xd[r:r + 3] = slerp_rpy(vals[k, r:r + 3], vals[k + 1, r:r + 3], s, ds)
+        return x, xd
+
+    def _circle(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        c = self.circle
+        assert c is not None
+        th, thd = c.angle(t)
+        x = self.values[0].copy()
+        xd = np.zeros(self.dim)
+        x[:3] = c.center + c.radius * (math.cos(th) * c.e1 + math.sin(th) * c.e2)
+        xd[:3] = c.radius * thd * (-math.sin(th) * c.e1 + math.cos(th) * c.e2)
+        return x, xd
+
+
+def slerp_rpy(rpy0: np.ndarray, rpy1: np.ndarray, s: float, ds: float) -> tuple[np.ndarray, np.ndarray]:
+    """rpy of R0 Exp(s Log(R0^T R1)) and its rate for s' = ds (section doc)."""
+    import pinocchio as pin
+
+    R0 = pin.rpy.rpyToMatrix(*map(float, rpy0))
+    R1 = pin.rpy.rpyToMatrix(*map(float, rpy1))
+    w = pin.log3(R0.T @ R1)
+    R = R0 @ pin.exp3(s * w)
+    rpy = pin.rpy.matrixToRpy(R)
+    omega = R0 @ (ds * w)  # world frame
+    return rpy, pin.rpy.computeRpyJacobianInverse(rpy, pin.WORLD) @ omega
