@@ -139,6 +139,30 @@ runs:
           levels.hands.activation_switches: {gt: 10}      # (40)
       dls: {}
 
+  # a capsule parallel to a wall face (issue 14): smooth witnesses near parallel
+  - scenario: panda_wall.yaml
+    expect:
+      levels.wall_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}                # within libfranka's 1000 Nm/s
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.66)
+      discontinuous:
+        expect:
+          torque_jump_max: {gt: 5.0}                     # [Nm] the classical projector jumps
+          torque_rate_violations: {gt: 0}
+      dls: {}
+  # the same with exact witnesses (witness_band: 0): link7's closest point flips from one
+  # end of its capsule to the other and the continuous method jumps (3.07 Nm, 2 violations)
+  - scenario: panda_wall.yaml
+    name: panda_wall_exact
+    set: {tasks.wall_avoidance.witness_band: 0}
+    methods:
+      continuous:
+        expect:
+          torque_jump_max: {gt: 1.0}                     # [Nm] the defect the band removes
+
   # a joint end stop (z = joint angle) against a TCP task pulling past it
   - scenario: panda_joint_limit.yaml
     expect:
