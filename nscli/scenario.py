@@ -673,11 +673,10 @@ def _activation(rd: _Reader, node: dict, path: str, shape: str, kind: str) -> Ac
 def _check_bands(rd: _Reader, nodes: list, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:
     """Refuse activation bands that turn a constraint around (issue 14): a distance
     activates as it shrinks (full < start: the potential pushes away from contact); a
-    joint end stop lies on the side of the limit it guards: an upper stop (start < full)
-    in the upper half of the joint's range with full <= the upper limit, a lower stop
-    (full < start) in the lower half with full >= the lower limit (unbounded joints: no
-    side to check)."""
-    del q0  # a start inside the stop's zone is allowed (the constraint starts active)
+    joint end stop lies on the side of the limit it guards, between the initial posture
+    and that limit: an upper stop (start < full) with q0 < full <= the upper limit, a
+    lower stop (full < start) with the lower limit <= full < q0 (a reversed band would
+    start the run past full, the stop pushing toward the limit)."""
     for i, (node, task) in enumerate(zip(nodes, tasks)):
         kind = node.get("kind") if isinstance(node, dict) else None
         act = getattr(task, "activation", None)
@@ -691,27 +690,23 @@ def _check_bands(rd: _Reader, nodes: list, tasks: list[Task], robot: RobotModel,
                            f"start={s:g}, full={f:g}: reversed, the potential would pull toward contact")
             continue
         j = task.j
-        lo, hi, jn = float(robot.lower[j]), float(robot.upper[j]), robot.joint_names[j]
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            continue
-        mid = 0.5 * (lo + hi)
-        rng = f"[{lo:g}, {hi:g}]"
+        lo, hi, qj, jn = float(robot.lower[j]), float(robot.upper[j]), float(q0[j]), robot.joint_names[j]
         if f > s:  # an upper end stop
             if f > hi:
-                rd.fail(p, f"an upper end stop (start < full) must reach full by the limit of {jn} "
+                rd.fail(p, f"an upper end stop (start < full) must reach full by the upper limit of {jn} "
                            f"({hi:g}), got full={f:g}")
-            if s <= mid:
-                rd.fail(p, f"an upper end stop (start < full) must lie in the upper half of the range {rng} of {jn} "
-                           f"(the side of the limit it guards), got start={s:g}, full={f:g}; for a lower stop "
-                           "give full < start")
+            if qj >= f:
+                rd.fail(p, f"an upper end stop (start < full) must lie between the initial posture of {jn} "
+                           f"(q0 = {qj:g}) and its upper limit, got start={s:g}, full={f:g} (the run would "
+                           "start past full); for a lower stop give full < start")
         else:  # a lower end stop
             if f < lo:
-                rd.fail(p, f"a lower end stop (full < start) must reach full by the limit of {jn} "
+                rd.fail(p, f"a lower end stop (full < start) must reach full by the lower limit of {jn} "
                            f"({lo:g}), got full={f:g}")
-            if s >= mid:
-                rd.fail(p, f"a lower end stop (full < start) must lie in the lower half of the range {rng} of {jn} "
-                           f"(the side of the limit it guards), got start={s:g}, full={f:g}; for an upper stop "
-                           "give start < full")
+            if qj <= f:
+                rd.fail(p, f"a lower end stop (full < start) must lie between the lower limit of {jn} and its "
+                           f"initial posture (q0 = {qj:g}), got start={s:g}, full={f:g} (the run would start "
+                           "past full); for an upper stop give start < full")
 
 
 def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:

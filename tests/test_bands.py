@@ -1,7 +1,7 @@
 """Reversed or degenerate activation bands are refused at load (issue 14), in `validate` too.
 
 A distance activates as it shrinks: full < start. A joint end stop lies on the side of
-the limit it guards (its half of the joint's range, full within the limit). A reversed band would turn the repulsive
+the limit it guards, between the initial posture and that limit. A reversed band would turn the repulsive
 potential into an attraction (measured before this check: min distance -6.5 mm, 25 Nm jump).
 """
 
@@ -41,13 +41,13 @@ def _set_act(i, act):
     ("panda_table.yaml", _set_act(0, {"start": 0.05, "full": 0.05}), ["tasks[0].activation.full", "differ"]),
     # joint end stops: panda_joint1 starts at 0, its limits are +-2.8973 rad
     ("panda_joint_limit.yaml", _set_act(0, {"start": 0.50, "full": 0.40}),
-     ["tasks[0].activation", "lower end stop", "lower half of the range [-2.8973, 2.8973]"]),
+     ["tasks[0].activation", "lower end stop", "initial posture (q0 = 0)", "start past full"]),
     ("panda_joint_limit.yaml", _set_act(0, {"start": -0.50, "full": -0.40}),
-     ["tasks[0].activation", "upper end stop", "upper half"]),
+     ["tasks[0].activation", "upper end stop", "q0 = 0"]),
     ("panda_joint_limit.yaml", _set_act(0, {"start": 2.8, "full": 3.0}),
-     ["tasks[0].activation", "limit of panda_joint1", "2.8973"]),
+     ["tasks[0].activation", "upper limit of panda_joint1", "2.8973"]),
     ("panda_joint_limit.yaml", _set_act(0, {"start": -2.8, "full": -3.0}),
-     ["tasks[0].activation", "limit of panda_joint1", "-2.8973"]),
+     ["tasks[0].activation", "lower limit of panda_joint1", "-2.8973"]),
 ])
 def test_reversed_band_refused(tmp_path, scenario, edit, expect):
     code, out = _validate(tmp_path, scenario, edit)

@@ -477,6 +477,7 @@ def _scenario_with_joint_limit(method: str, weighting: str):
         "name": "j3_limit", "kind": "joint_limit", "joint": "j3",
         "stiffness": 50.0, "damping": 1.0, "activation": {"start": -1.0, "full": -1.4},
     })
+    raw["robot"]["q0"] = [0.4, -0.509, -0.5, 0.397]  # j3 above the stop (the test sets q itself)
     raw["projector"] = {"method": method, "weighting": weighting}
     return load_dict(raw, "planar4_sim1+limit", base=ROOT / "scenarios")
 
