@@ -69,8 +69,9 @@ def floor_loop(sc: Scenario, steps: int) -> np.ndarray:
         for k in range(steps):
             t0 = perf()
             q, v = plant.read()
-            pin.computeAllTerms(model, data, q, v)
-            tau = pin.computeGeneralizedGravity(model, data, q) + kp * (q0 - q) - kd * v
+            qp = sc.robot.to_pin(q)
+            pin.computeAllTerms(model, data, qp, v)
+            tau = pin.computeGeneralizedGravity(model, data, qp) + kp * (q0 - q) - kd * v
             plant.step(tau)
             out[k] = perf() - t0
     return out
@@ -135,7 +136,7 @@ def scaling_scenario(robot: str, levels: int, duration: float) -> Scenario:
     # hold the TCP where it starts
     m = rm.model
     d = m.createData()
-    pin.framesForwardKinematics(m, d, q0)
+    pin.framesForwardKinematics(m, d, rm.to_pin(q0))
     raw["tasks"][0]["target"] = d.oMf[rm.frame_id(frame)].translation.tolist()
     return load_dict(raw, f"<scaling {robot} {levels}>")
 

@@ -467,3 +467,26 @@ def pair_blend(sa: Shape, Ra, ta, sb: Shape, Rb, tb, hit: Hit, delta: float) -> 
         bl = blend(hit.d + sb.radius, capsule_box_features(b0, b1, Ra, ta, sa.h), delta, sb.radius, 0.0)
         return None if bl is None else bl._replace(pa=bl.pb, pb=bl.pa, n=-bl.n)
     return None
+
+
+# --- capsules fitted to mesh vertices (robot collision bodies from a URDF) ----------------
+
+def fit_capsule(vertices: np.ndarray) -> Shape:
+    """The capsule around a link's mesh vertices (its frame): axis along the principal
+    direction of the vertices (PCA through their centroid), radius the largest distance
+    of a vertex from that axis, and the shortest segment on the axis whose capsule still
+    holds every vertex (vertex i at axial t_i and distance rho_i is inside when the segment
+    reaches t_i -+ sqrt(r^2 - rho_i^2)). Conservative: it holds the mesh, never cuts it."""
+    V = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    c = V.mean(axis=0)
+    X = V - c
+    _, _, Vt = np.linalg.svd(X, full_matrices=False)
+    a = Vt[0]
+    t = X @ a
+    rho = np.linalg.norm(X - np.outer(t, a), axis=1)
+    r = float(rho.max())
+    s = np.sqrt(np.maximum(r * r - rho * rho, 0.0))
+    t0, t1 = float(np.min(t + s)), float(np.max(t - s))
+    if t0 > t1:  # a sphere holds them all
+        t0 = t1 = 0.5 * (t0 + t1)
+    return capsule(r, c + t0 * a, c + t1 * a)

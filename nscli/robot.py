@@ -82,6 +82,7 @@ class RobotSpec:
     srdf_state: str | None = None
     collision_from_urdf: bool = False
     collision_bodies: tuple = ()  # ((link, kind, params dict), ...) from the description
+    bare: bool = False  # a bare URDF of a scenario: its collision geometry if it loads, else none
 
 
 def load_robot_spec(path: Path) -> RobotSpec:
@@ -135,7 +136,7 @@ def load_robot_spec(path: Path) -> RobotSpec:
 
 def spec_from_urdf(urdf: Path) -> RobotSpec:
     """A description for a bare URDF given in a scenario (all joints controlled)."""
-    return RobotSpec(name=urdf.stem, file=urdf, urdf=urdf.resolve())
+    return RobotSpec(name=urdf.stem, file=urdf, urdf=urdf.resolve(), collision_from_urdf=True, bare=True)
 
 
 class RobotModel:
@@ -154,11 +155,18 @@ class RobotModel:
         self.spec = spec
         try:
             full = pin.buildModelFromUrdf(str(spec.urdf))
-            geom = None
-            if spec.collision_from_urdf:
-                geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION, package_dirs=[str(_package_root())])
         except Exception as exc:  # pinocchio raises plain ValueError/RuntimeError
             raise RobotError(f"{spec.urdf.name}: Pinocchio cannot parse the URDF: {exc}") from exc
+        geom = None
+        self.collision_note = ""
+        if spec.collision_from_urdf:
+            dirs = [str(_package_root()), str(spec.urdf.parent), str(spec.urdf.parent.parent)]
+            try:
+                geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION, package_dirs=dirs)
+            except Exception as exc:
+                if not spec.bare:
+                    raise RobotError(f"{spec.urdf.name}: Pinocchio cannot load the collision geometry: {exc}") from exc
+                self.collision_note = f"collision geometry not loaded: {exc}"
         names = list(full.names)[1:]
         for j in spec.locked_joints:
             if j not in names:
@@ -181,13 +189,17 @@ class RobotModel:
         else:
             self.model = full
         m = self.model
-        if m.nq != m.nv:
-            raise RobotError(f"{spec.name}: joints with nq != nv (continuous/free joints) are not supported yet")
         self.joint_names: list[str] = list(m.names)[1:]
         self.nv = m.nv
         for j in range(1, m.njoints):
-            if m.joints[j].nv != 1:
-                raise RobotError(f"{spec.name}: joint {m.names[j]!r} has {m.joints[j].nv} DOF; only 1-DOF joints are supported")
+            if m.joints[j].nv != 1 or m.joints[j].nq not in (1, 2):
+                raise RobotError(f"{spec.name}: joint {m.names[j]!r} has {m.joints[j].nv} DOF; only 1-DOF joints "
+                                 "(revolute, prismatic, continuous) are supported (a fixed base)")
+        # continuous joints: Pinocchio's configuration holds (cos, sin) of the angle; nscli's
+        # q is the angle of every joint (the plant's, the tasks'): to_pin() converts
+        self.continuous = np.array([m.joints[j].nq == 2 for j in range(1, m.njoints)], dtype=bool)
+        self._iq = np.array([m.joints[j].idx_q for j in range(1, m.njoints)], dtype=int)
+        self.nq = m.nq
         self.frames: dict[str, int] = {}
         for alias, target in spec.frames.items():
             if not m.existFrame(target):
@@ -195,8 +207,9 @@ class RobotModel:
             self.frames[alias] = m.getFrameId(target)
         for fid, f in enumerate(m.frames):
             self.frames.setdefault(f.name, fid)
-        self.lower = np.array(m.lowerPositionLimit, dtype=float)
-        self.upper = np.array(m.upperPositionLimit, dtype=float)
+        lo, hi = np.array(m.lowerPositionLimit, dtype=float), np.array(m.upperPositionLimit, dtype=float)
+        self.lower = np.where(self.continuous, -np.inf, lo[self._iq])  # per joint, in angles (nv,)
+        self.upper = np.where(self.continuous, np.inf, hi[self._iq])
         self.effort = np.array(m.effortLimit, dtype=float)
         self.disabled_pairs: set[frozenset[str]] = set()
         self._posture = None
@@ -217,7 +230,26 @@ class RobotModel:
             return self._posture.copy()
         import pinocchio as pin
 
-        return np.array(pin.neutral(self.model), dtype=float)
+        return self.from_pin(np.array(pin.neutral(self.model), dtype=float))
+
+    def to_pin(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's configuration (nq,) of joint angles q (nv,): q itself when nq == nv."""
+        if self.nq == self.nv:
+            return q
+        out = np.empty(self.nq)
+        for k in range(self.nv):
+            i = self._iq[k]
+            if self.continuous[k]:
+                out[i], out[i + 1] = np.cos(q[k]), np.sin(q[k])
+            else:
+                out[i] = q[k]
+        return out
+
+    def from_pin(self, qp: np.ndarray) -> np.ndarray:
+        """Joint angles (nv,) of a Pinocchio configuration (nq,)."""
+        if self.nq == self.nv:
+            return qp
+        return np.array([np.arctan2(qp[i + 1], qp[i]) if c else qp[i] for i, c in zip(self._iq, self.continuous)])
 
     def frame_id(self, name: str) -> int:
         return self.frames[name]
@@ -262,8 +294,9 @@ def _read_srdf(spec: RobotSpec, joints: list[str]) -> tuple[set[frozenset[str]],
 class Body:
     """A collision primitive attached to a link: shape in the parent joint frame."""
 
-    def __init__(self, name: str, link: str, joint: int, placement, shape) -> None:
+    def __init__(self, name: str, link: str, joint: int, placement, shape, fitted: bool = False) -> None:
         self.name = name
+        self.fitted = fitted  # a capsule fitted to a URDF mesh (geometry.fit_capsule)
         self.link = link
         self.joint = joint  # Pinocchio joint id that carries it
         self.R = np.array(placement.rotation)
@@ -294,8 +327,12 @@ def _bodies(rm: RobotModel, geom) -> list[Body]:
                 shape = g.capsule(gm.radius, (0, 0, -h), (0, 0, h))
             elif isinstance(gm, coal.Box):
                 shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
+            elif hasattr(gm, "vertices") and gm.num_vertices > 0:  # a mesh: the capsule fitted to its vertices
+                shape = g.fit_capsule(np.array(gm.vertices()))
+                out.append(Body(go.name, link, go.parentJoint, go.placement, shape, fitted=True))
+                continue
             else:
-                continue  # meshes: give primitives in the robot description instead
+                continue
             out.append(Body(go.name, link, go.parentJoint, go.placement, shape))
     for link, kind, prm, name in rm.spec.collision_bodies:
         if not m.existFrame(link):

@@ -56,8 +56,10 @@ class State:
         """Recompute everything at (t, q, v); ``kinematics_only``: Jacobians and M only."""
         m, d = self.model, self.data
         self.t = t
-        self.q = q
+        self.q = q  # joint angles (nv,); Pinocchio's configuration qp differs for continuous joints
         self.v = v
+        q = self.robot.to_pin(q)
+        self.qp = q
         pin.computeJointJacobians(m, d, q)  # also forward kinematics
         pin.updateFramePlacements(m, d)
         M = pin.crba(m, d, q)

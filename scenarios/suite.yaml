@@ -163,6 +163,20 @@ runs:
         expect:
           torque_jump_max: {gt: 1.0}                     # [Nm] the defect the band removes
 
+  # a bare URDF (mesh collision geometry, continuous joints) drawing a circle past a ball
+  - scenario: arm4c_circle.yaml
+    expect:
+      levels.ball_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.053)
+      discontinuous:
+        expect:
+          torque_jump_max: {gt: 5.0}                     # [Nm] (104)
+      dls: {}
+
   # a joint end stop (z = joint angle) against a TCP task pulling past it
   - scenario: panda_joint_limit.yaml
     expect:

@@ -29,8 +29,9 @@ def test_one_step_acceleration_matches_aba(name):
     rng = np.random.default_rng(7)
     for trial in range(3):
         # inside the joint limits: PyBullet enforces them as hard end stops, the model does not
-        lo = np.maximum(rm.lower, -1.0) + 0.05
-        hi = np.minimum(rm.upper, 1.0) - 0.05
+        # (continuous joints: anywhere, past +-pi too; Pinocchio takes their cos/sin)
+        lo = np.where(rm.continuous, -4.0, np.maximum(rm.lower, -1.0) + 0.05)
+        hi = np.where(rm.continuous, 4.0, np.minimum(rm.upper, 1.0) - 0.05)
         q0 = rng.uniform(lo, hi)
         v0 = rng.uniform(-1, 1, rm.nv)
         tau = rng.uniform(-5, 5, rm.nv)
@@ -41,6 +42,6 @@ def test_one_step_acceleration_matches_aba(name):
             plant.step(tau)
             _, v1 = plant.read()
         acc_pb = (v1 - v) / 1e-3
-        acc_pin = pin.aba(model, data, q, v, tau)
+        acc_pin = pin.aba(model, data, rm.to_pin(q), v, tau)
         scale = max(1.0, float(np.abs(acc_pin).max()))
         assert np.abs(acc_pb - acc_pin).max() < 1e-8 * scale, (name, trial)

@@ -45,8 +45,9 @@ def list_cmd(what: str, folder: Path) -> None:
             if rm.bodies:
                 links = {}
                 for b in rm.bodies:
-                    links.setdefault(b.link, []).append(b.shape.kind.replace("capsule", "capsule/sphere"))
-                shown = ", ".join(f"{ln} ({len(v)})" for ln, v in links.items())
+                    links.setdefault(b.link, []).append("fitted" if getattr(b, "fitted", False) else b.shape.kind)
+                shown = ", ".join(f"{ln} ({len(v)}{', fitted to the mesh' if 'fitted' in v else ''})"
+                                  for ln, v in links.items())
                 click.echo(f"  collision bodies: {len(rm.bodies)} on {shown}")
                 click.echo(f"  self-collision pairs disabled by the SRDF: {len(rm.disabled_pairs)}")
     else:

@@ -243,7 +243,7 @@ def link_poses(robot, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray]
     pos = np.zeros((N, L, 3))
     rot = np.zeros((N, L, 3, 3))
     for k in range(N):
-        pin.framesForwardKinematics(m, data, q[k])
+        pin.framesForwardKinematics(m, data, robot.to_pin(q[k]))
         oMf = data.oMf
         for c, fid in enumerate(fids):
             M = oMf[fid]

@@ -173,7 +173,7 @@ class _Writer:
         N = len(ks)
         pos = {i: np.zeros((N, 3)) for i, _ in tasks}
         for row, k in enumerate(ks.tolist()):
-            pin.framesForwardKinematics(model, data, run.q[k])
+            pin.framesForwardKinematics(model, data, run.scenario.robot.to_pin(run.q[k]))
             for i, t in tasks:
                 p = data.oMf[t.frame_id].translation.copy()
                 ref = t.reference(float(run.t[k]))[0]
