@@ -268,9 +268,9 @@ def _comparison_figure(scenario: str, runs: list[Run], svgs: dict[str, Path]) ->
 
 
 def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anchor: str) -> str:
-    from .projectors import METHODS
+    from .registry import methods
 
-    order = list(METHODS)
+    order = list(methods())
     runs = sorted(runs, key=lambda r: (order.index(r.method) if r.method in order else len(order), r.method))
     header, rows = compare_rows(runs)
     desc = ((runs[0].doc.get("resolved_scenario") or {}).get("description") or "").strip()

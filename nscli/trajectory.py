@@ -195,3 +195,57 @@ def slerp_rpy(rpy0: np.ndarray, rpy1: np.ndarray, s: float, ds: float) -> tuple[
     rpy = pin.rpy.matrixToRpy(R)
     omega = R0 @ (ds * w)  # world frame
     return rpy, pin.rpy.computeRpyJacobianInverse(rpy, pin.WORLD) @ omega
+
+
+# --- the `trajectory:` node of a scenario --------------------------------------------------
+
+def parse_trajectory(rd, node, p: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:
+    """A Reference from a scenario's ``trajectory`` node at key path p, read with the
+    scenario's :class:`~nscli.reader.Reader` rd (errors name the file and key path)."""
+    tr = rd.mapping(node, p, {"kind", "waypoints", "rotation", "center", "radius", "plane", "period", "start",
+                              "phase", "ramp", "rpy"})
+    kind = rd.choice(tr, "kind", p, ["linear", "min_jerk", "spline", "circle"], "min_jerk")
+    if kind == "circle":
+        return _parse_circle(rd, tr, p, dim, rpy_at)
+    for key in ("center", "radius", "plane", "period", "start", "phase", "ramp", "rpy"):
+        if key in tr:
+            rd.fail(f"{p}.{key}", f"belongs to `kind: circle`, not {kind!r}")
+    rotation = rd.choice(tr, "rotation", p, ["rpy", "slerp"], "rpy")
+    if rotation == "slerp" and rpy_at is None:
+        rd.fail(f"{p}.rotation", "slerp interpolates an orientation: only for tasks with roll, pitch, yaw values")
+    if rotation == "slerp" and kind == "spline":
+        rd.fail(f"{p}.rotation", "slerp is available with `kind: linear` or `min_jerk` (not spline yet)")
+    wps = rd.get(tr, "waypoints", p)
+    if not isinstance(wps, list) or len(wps) < 2:
+        rd.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")
+    times, values = [], []
+    for k, wp in enumerate(wps):
+        wpath = f"{p}.waypoints[{k}]"
+        rd.mapping(wp, wpath, {"t", "value"})
+        t = rd.number(wp, "t", wpath, nonneg=True)
+        if times and t <= times[-1]:
+            rd.fail(f"{wpath}.t", f"times must increase strictly ({t} after {times[-1]})")
+        times.append(t)
+        values.append(rd.vector(wp, "value", wpath, dim, what=what))
+    return Reference(kind, tuple(times), np.array(values), rotation=rpy_at if rotation == "slerp" else None)
+
+
+def _parse_circle(rd, tr: dict, p: str, dim: int, rpy_at: int | None) -> Reference:
+    """kind: circle: center, radius, plane (xy|yz|zx|xz), period, start, phase, ramp; rpy for a pose task."""
+    if dim not in (3, 6) or (dim == 6 and rpy_at != 3):
+        rd.fail(f"{p}.kind", "a circle is a path of positions: for x, y, z references (all three position axes, "
+                             "and `rpy` for a pose task)")
+    if "waypoints" in tr or "rotation" in tr:
+        rd.fail(p, "a circle takes center, radius, plane, period (and start, phase, ramp), no waypoints or rotation")
+    if dim == 3 and "rpy" in tr:
+        rd.fail(f"{p}.rpy", "only for a pose task (x, y, z and roll, pitch, yaw)")
+    center = rd.vector(tr, "center", p, 3)
+    radius = rd.number(tr, "radius", p, positive=True)
+    plane = rd.choice(tr, "plane", p, list(PLANES), "xy")
+    period = rd.number(tr, "period", p, positive=True)
+    circ = Circle(center, radius, np.array(PLANES[plane][0]), np.array(PLANES[plane][1]), period,
+                  rd.number(tr, "start", p, 0.0, nonneg=True), rd.number(tr, "phase", p, 0.0),
+                  rd.number(tr, "ramp", p, 0.25 * period, nonneg=True))
+    rest = rd.vector(tr, "rpy", p, 3) if dim == 6 else np.zeros(0)
+    x0 = np.concatenate([center + radius * (np.cos(circ.phase) * circ.e1 + np.sin(circ.phase) * circ.e2), rest])
+    return Reference("circle", (circ.t0,), x0[None, :], circle=circ)
