@@ -265,8 +265,15 @@ def _projector(rd: Reader, top: dict) -> ProjectorSpec:
     weighting = rd.choice(pnode, "weighting", "projector", ["dynamic", "identity"], "dynamic")
     impl = None
     for name, e in methods.items():
-        node = pnode if name == method or e.origin == "nscli" else copy.deepcopy(pnode)
-        m = _guarded(rd, "projector", e, lambda e=e, node=node: e.cls.from_node(node, rd, "projector", shape))
+        if name != method and e.origin != "nscli":  # a plugin not chosen: checks a copy; its bugs stay its own
+            try:
+                e.cls.from_node(copy.deepcopy(pnode), rd, "projector", shape)
+            except NscliError:
+                raise
+            except Exception:
+                pass
+            continue
+        m = _guarded(rd, "projector", e, lambda e=e: e.cls.from_node(pnode, rd, "projector", shape))
         if name == method:
             impl = m
     assert impl is not None

@@ -252,10 +252,14 @@ def broken(tmp_path, monkeypatch):
                       "import not_a_module_anywhere\n")
     fake_distribution(tmp_path, "clashing-plugin", registry.TASK_GROUP, {"joint": "clash_mod:Joint2"}, "clash_mod",
                       "from nscli.tasks.joint import JointTask\n\nclass Joint2(JointTask):\n    kind = 'joint'\n")
+    fake_distribution(tmp_path, "buggy-plugin", registry.METHOD_GROUP, {"buggy": "buggy_mod:Buggy"}, "buggy_mod",
+                      "from nscli.projectors.discontinuous import Discontinuous\n\n"
+                      "class Buggy(Discontinuous):\n    name = 'buggy'\n    keys = frozenset()\n\n"
+                      "    @classmethod\n    def from_node(cls, node, rd, path, shape):\n        return 1 / 0\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     registry.reload()
     yield
-    for m in ("broken_mod", "clash_mod"):
+    for m in ("broken_mod", "clash_mod", "buggy_mod"):
         sys.modules.pop(m, None)
     registry.reload()
 
@@ -276,3 +280,11 @@ def test_broken_and_clashing_plugins_are_left_out_with_a_clear_message(broken, c
         load_dict(raw, "x.yaml")
     r = invoke("run", SCEN / "slider_wall.yaml", "--method", "qp", "--duration", "0.01")
     assert r.exit_code == 2 and "broken-plugin" in r.output
+
+
+def test_a_buggy_plugin_method_breaks_only_its_own_runs(broken):
+    """A plugin method whose parser raises (a bug, not a ScenarioError) does not stop other
+    scenarios from loading; choosing it is a scenario error naming the plugin."""
+    assert load_scenario(SCEN / "planar4_sim1.yaml").method == "continuous"
+    with pytest.raises(Exception, match=r"projector: plugin 'buggy'.*buggy-plugin 0\.1.*ZeroDivisionError"):
+        load_scenario(SCEN / "planar4_sim1.yaml", {"projector.method": "buggy"})

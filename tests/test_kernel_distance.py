@@ -160,9 +160,9 @@ def test_placements_view_follows_the_state(panda, monkeypatch):
         assert np.array_equal(W[j, :9], st.data.oMi[j].rotation.ravel(order="F"))
         assert np.array_equal(W[j, 9:], st.data.oMi[j].translation)
     e_view = tc.evaluate(st)
-    import nscli.tasks.collision as col
+    import nscli.tasks.distance_plan as plan
 
-    monkeypatch.setattr(col, "_oMi_rows", lambda data: None)
+    monkeypatch.setattr(plan, "oMi_rows", lambda data: None)
     st2 = State(scc.robot, np.array(scc.sim.gravity))
     st2.update(0.0, scc.q0 + 0.3, np.zeros(scc.robot.nv))
     e_copy = tc.evaluate(st2)

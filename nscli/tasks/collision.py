@@ -18,29 +18,28 @@ constraints, shared by the papers' self-collision avoidance).
 The numpy code below is the definition. With compiled kernels (``kernels="compiled"``,
 a parameter of the constraint) one call of
 :func:`nscli.kernels.distance.evaluate` does the closed-form pairs, the soft minimum and
-the Jacobian (:class:`_Plan` holds its tables); pairs without a closed form still go
+the Jacobian (:class:`Plan` holds its tables); pairs without a closed form still go
 through python-fcl here, and the kernel's soft minimum takes them in the same order.
 
 Model and data: the constraint holds its bodies, obstacles and the kernel's static tables
-(:class:`_Plan`); the python-fcl objects (posed per query) and the kernel's per-State
+(:class:`Plan`); the python-fcl objects (posed per query) and the kernel's per-State
 buffers (views of ``data.oMi``, obstacle rows, support masks) are its data
 (:class:`_Data`, one per :class:`~nscli.state.State`).
 """
 
 from __future__ import annotations
 
-import ctypes
-
 import numpy as np
 import pinocchio as pin
 
 from ..errors import did_you_mean
-from ..geometry import FclObject, Shape, capsules_box_batch, pair_distance
+from ..geometry import FclObject, capsules_box_batch, pair_distance
 from ..kernels import distance as kd
 from ..robot import Body
 from ..state import State
 from ..world import Obstacle
 from .base import Context, TaskEval, UnilateralConstraint
+from .distance_plan import Plan, PlanData
 
 
 def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -77,7 +76,7 @@ class _DistanceConstraint(UnilateralConstraint):
     def __init__(self, name, activation, K, D, smoothing: float, *, kernels: str = "compiled") -> None:
         super().__init__(name, activation, K, D, kernels=kernels)
         self.kappa = float(smoothing)
-        self._plan: _Plan | None = None  # set by subclasses when the kernels are compiled
+        self._plan: Plan | None = None  # set by subclasses when the kernels are compiled
 
     @classmethod
     def common(cls, node: dict, ctx: Context) -> tuple:
@@ -217,7 +216,7 @@ class Collision(_DistanceConstraint):
         self._l1 = np.array([a.R @ a.shape.a1 + a.t for a in self._caps]).reshape(-1, 3)
         self._radii = np.array([a.shape.radius for a in self._caps])
         if self.kernels == "compiled":
-            self._plan = _Plan.collision(bodies, obstacles)
+            self._plan = Plan.collision(bodies, obstacles)
 
     @classmethod
     def from_node(cls, node: dict, ctx: Context) -> Collision:
@@ -294,7 +293,7 @@ class SelfCollision(_DistanceConstraint):
         super().__init__(name, activation, K, D, smoothing, kernels=kernels)
         self.pairs = pairs
         if self.kernels == "compiled":
-            self._plan = _Plan.self_collision(pairs)
+            self._plan = Plan.self_collision(pairs)
 
     @classmethod
     def from_node(cls, node: dict, ctx: Context) -> SelfCollision:
@@ -349,184 +348,8 @@ def bodies_on(node: dict, key: str, ctx: Context) -> list[Body]:
 
 class _Data:
     """Per-State data of a distance constraint: python-fcl objects (body/obstacle id -> object),
-    and the kernel's buffers (:class:`_PlanData`) when it is compiled."""
+    and the kernel's buffers (:class:`~nscli.tasks.distance_plan.PlanData`) when it is compiled."""
 
-    def __init__(self, fcl: dict[int, FclObject], plan: _Plan | None, state: State) -> None:
+    def __init__(self, fcl: dict[int, FclObject], plan: Plan | None, state: State) -> None:
         self.fcl = fcl
-        self.plan = _PlanData(plan) if plan is not None else None
-
-
-class _Plan:
-    """The tables of one distance constraint for :mod:`nscli.kernels.distance` (its layout).
-
-    Pairs are listed per obstacle as the reference visits them (box obstacles: capsules,
-    then the other bodies; others: the other bodies, then capsules); ``sides[k]`` keeps
-    the Python objects of pair k for python-fcl.
-    """
-
-    def __init__(self, joints: list[int], obstacles: list[Obstacle], by_lower: bool) -> None:
-        self.joints = joints  # the slots' joint ids
-        self.slots = np.array(joints, dtype=np.int64)
-        self.u = len(joints)
-        self.obstacles = obstacles
-        self.by_lower = by_lower
-        self._ei: list[tuple[int, int, int, int]] = []
-        self._ef: list[np.ndarray] = []
-        self._pairs: list[tuple[int, int, int, int, int]] = []
-        self.sides: list[tuple] = []
-
-    def element(self, shape: Shape, source: int, index: int, slot: int, R: np.ndarray, t: np.ndarray) -> int:
-        """Add a shape placed at (R, t) in joint ``index`` (source JOINT) or obstacle ``index``."""
-        ef = np.zeros(kd.NF)
-        if shape.kind == "capsule":
-            kind = kd.CAPSULE
-            ef[kd.C0:kd.C0 + 3] = R @ shape.a0 + t
-            ef[kd.C1:kd.C1 + 3] = R @ shape.a1 + t
-            ef[kd.RAD] = shape.radius
-        elif shape.kind == "box":
-            kind = kd.BOX
-            ef[kd.BR:kd.BR + 9] = R.ravel()
-            ef[kd.BT:kd.BT + 3] = t
-            ef[kd.HALF:kd.HALF + 3] = shape.h
-        else:
-            kind = -1  # no closed form
-        ef[kd.CEN:kd.CEN + 3] = t
-        ef[kd.BOUND] = shape.bound
-        self._ei.append((kind, source, index, slot))
-        self._ef.append(ef)
-        return len(self._ei) - 1
-
-    def body(self, b: Body) -> int:
-        return self.element(b.shape, kd.JOINT, b.joint, self.joints.index(b.joint), b.R, b.t)
-
-    def pair(self, a: int, b: int, block: int, group: int, sides: tuple) -> None:
-        ka, kb = self._ei[a][0], self._ei[b][0]
-        typ = {(kd.CAPSULE, kd.CAPSULE): kd.CC, (kd.CAPSULE, kd.BOX): kd.CB,
-               (kd.BOX, kd.CAPSULE): kd.BC}.get((ka, kb), kd.FALLBACK)
-        self._pairs.append((a, b, typ, block, group))
-        self.sides.append(sides)
-
-    def finish(self) -> _Plan:
-        self.ei = np.array(self._ei, dtype=np.int64).reshape(-1, 4)
-        self.ef = np.array(self._ef, dtype=float).reshape(-1, kd.NF)
-        self.pairs = np.array(self._pairs, dtype=np.int64).reshape(-1, 5)
-        self.fallback = bool(np.any(self.pairs[:, 2] == kd.FALLBACK))  # some pair always needs python-fcl
-        return self
-
-    @classmethod
-    def collision(cls, bodies: list[Body], obstacles: list[Obstacle]) -> _Plan:
-        P = cls(sorted({b.joint for b in bodies}), obstacles, by_lower=False)
-        caps = [b for b in bodies if b.shape.kind == "capsule"]
-        other = [b for b in bodies if b.shape.kind != "capsule"]
-        eb = {id(b): P.body(b) for b in caps + other}
-        for i, ob in enumerate(obstacles):
-            eo = P.element(ob.shape, kd.OBSTACLE, i, -1, np.eye(3), np.zeros(3))
-            if ob.shape.kind == "box":  # group -1: 0 on the batch fast path, else 2 (after the others)
-                for b in caps:
-                    P.pair(eb[id(b)], eo, i, -1, (b, i))
-                for b in other:
-                    P.pair(eb[id(b)], eo, i, 1, (b, i))
-            else:
-                for b in other + caps:
-                    P.pair(eb[id(b)], eo, i, 0, (b, i))
-        return P.finish()
-
-    @classmethod
-    def self_collision(cls, pairs: list[tuple[Body, Body]]) -> _Plan:
-        P = cls(sorted({b.joint for ab in pairs for b in ab}), [], by_lower=True)
-        eb: dict[int, int] = {}
-        for a, b in pairs:
-            for x in (a, b):
-                if id(x) not in eb:
-                    eb[id(x)] = P.body(x)
-            P.pair(eb[id(a)], eb[id(b)], 0, 0, (a, b))
-        return P.finish()
-
-
-class _PlanData:
-    """The per-State buffers of a :class:`_Plan`: joint placements W, obstacle rows Ob, support masks."""
-
-    def __init__(self, plan: _Plan) -> None:
-        self.p = plan
-        self.Ob = np.zeros((max(len(plan.obstacles), 1), 15))
-        self._fixed: list[tuple | None] = [None] * len(plan.obstacles)
-        self._data = None  # the Pinocchio data W reads, and W
-        self._W: np.ndarray | None = None
-        self._view = False
-        self._masks: np.ndarray | None = None
-
-    def placements(self, state: State) -> np.ndarray:
-        """W: the joints' world placements as rows (rotation column-major, translation).
-
-        Where Pinocchio's ``data.oMi`` lies in memory as exactly such rows (checked, see
-        :func:`_oMi_rows`) W is a view of it, current after every ``State.update`` at no
-        cost; otherwise the slots' rows are copied each step.
-        """
-        data = state.data
-        if data is not self._data:
-            self._data = data  # held: W may view its memory
-            self._W = _oMi_rows(data)
-            self._view = self._W is not None
-            if self._W is None:
-                self._W = np.zeros((state.model.njoints, 12))
-        W = self._W
-        assert W is not None
-        if not self._view:
-            oMi = data.oMi
-            for j in self.p.joints:
-                M = oMi[j]
-                W[j, :9] = M.rotation.ravel(order="F")
-                W[j, 9:] = M.translation
-        return W
-
-    def obstacle_rows(self, t: float) -> np.ndarray:
-        """Ob: the obstacles' placements and velocities at time t (fixed ones written once:
-        their orientation is fixed and a constant Reference is frozen)."""
-        Ob = self.Ob
-        for i, ob in enumerate(self.p.obstacles):
-            key = self._fixed[i]
-            if key is not None and key[0] is ob.R and key[1] is ob.position:
-                continue
-            R, p, v = ob.pose(t)
-            Ob[i, :9] = R.ravel(order="F")
-            Ob[i, 9:12] = p
-            Ob[i, 12:] = v
-            self._fixed[i] = (ob.R, ob.position) if ob.position.kind == "constant" else None
-        return Ob
-
-    def support(self, state: State) -> np.ndarray:
-        """(u, n) bool: the columns of each slot's joint Jacobian (its supporting joints)."""
-        if self._masks is None or self._masks.shape[1] != state.n:
-            m = state.model
-            masks = np.zeros((self.p.u, m.nv), dtype=bool)
-            for s, j in enumerate(self.p.joints):
-                for k in m.supports[j]:
-                    if k > 0:
-                        masks[s, m.idx_vs[k]:m.idx_vs[k] + m.nvs[k]] = True
-            self._masks = masks
-        return self._masks
-
-
-def _oMi_rows(data) -> np.ndarray | None:
-    """A (njoints, 12) view of ``data.oMi`` (rotation column-major, translation per row), or
-    None unless its memory is laid out so: the rotation and translation arrays Pinocchio
-    hands out are views (no copies) at 96-byte strides, translation 72 bytes after rotation."""
-    oMi = data.oMi
-    nj = len(oMi)
-
-    def addr(x: np.ndarray) -> int:
-        return int(x.__array_interface__["data"][0])
-
-    base = addr(oMi[0].rotation)
-    for j in range(nj):
-        R, t = oMi[j].rotation, oMi[j].translation
-        if (R.flags.owndata or t.flags.owndata or R.dtype != np.float64 or R.strides != (8, 24)
-                or t.strides != (8,) or addr(R) != base + 96 * j or addr(t) != base + 96 * j + 72
-                or addr(oMi[j].rotation) != addr(R)):
-            return None
-    W = np.frombuffer((ctypes.c_double * (12 * nj)).from_address(base), dtype=np.float64).reshape(nj, 12)
-    for j in range(nj):
-        if not (np.array_equal(W[j, :9], oMi[j].rotation.ravel(order="F"))
-                and np.array_equal(W[j, 9:], oMi[j].translation)):
-            return None
-    return W
+        self.plan = PlanData(plan) if plan is not None else None
