@@ -71,6 +71,23 @@ class Problem(NamedTuple):
     dt: float  # [s] control step
     schedule: Schedule | None = None  # timed/triggered events (the stack per step comes with solve)
 
+    @property
+    def regular(self) -> list[int]:
+        """Indices of the regular tasks (compliances)."""
+        return [i for i, t in enumerate(self.tasks) if not t.is_constraint]
+
+    @property
+    def constraints(self) -> list[int]:
+        """Indices of the unilateral constraints."""
+        return [i for i, t in enumerate(self.tasks) if t.is_constraint]
+
+    def stack(self, stack: list[tuple[int, float]] | None) -> list[tuple[int, float, int]]:
+        """(task index, presence, level) of a step's stack: the fixed hierarchy for None (every
+        task at its level, p = 1), else each entry of a schedule's stack a level of its own."""
+        if stack is None:
+            return [(i, 1.0, lv) for i, lv in enumerate(self.levels)]
+        return [(i, p, e + 1) for e, (i, p) in enumerate(stack)]
+
 
 class Resolver(ABC):
     """A method's per-run object: one ``solve`` per control step."""

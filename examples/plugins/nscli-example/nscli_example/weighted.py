@@ -44,29 +44,25 @@ class Weighted(Method):
 
 class _Weighted(Resolver):
     def __init__(self, problem: Problem, ratio: float) -> None:
-        self.levels = problem.levels
+        self.problem = problem
         self.ratio = ratio
         self.r = len(problem.tasks)
         self.smallest = 1.0
 
     def solve(self, state, evals, stack, out: LevelsOut) -> LevelsOut:
         r = self.r
-        if stack is None:  # the fixed stack: every task once, at its level
-            stack = [(i, 1.0) for i in range(r)]
-            level = self.levels
-        else:  # under a schedule every entry is a level of its own
-            level = [0] * r
-            for e, (i, _) in enumerate(stack):
-                level[i] = e + 1
+        entries = self.problem.stack(stack)  # (task, presence, level): fixed levels, or a schedule's stack
+        level = [0] * r
         tau, raw = out.tau, out.tau_raw
         tau[...] = 0.0
         for i in range(r):
             raw[i] = evals[i].J.T @ evals[i].F
-        for i, p in stack:
-            w = p * self.ratio ** (level[i] - 1)
+        for i, p, lv in entries:  # a task standing twice (a move) takes the level of its last entry
+            level[i] = lv
+            w = p * self.ratio ** (lv - 1)
             tau[i] += w * raw[i]
             self.smallest = min(self.smallest, w) if w > 0.0 else self.smallest
-        present = {i for i, _ in stack}
+        present = {i for i, _, _ in entries}
         for i in range(r):  # leak: the torque of the tasks on lower levels, seen by task i
             below = sum((tau[k] for k in present if level[k] > level[i]), np.zeros(state.n))
             J = evals[i].J
