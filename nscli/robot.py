@@ -41,30 +41,56 @@ def erd_share_dir() -> Path:
     raise RobotError("example-robot-data is installed but its robots/ folder was not found")
 
 
-def robot_dirs(extra: Path | None = None) -> list[Path]:
-    """Folders searched for ``<name>.yaml``, in order."""
-    dirs: list[Path] = []
+def robot_sources(extra: Path | None = None) -> list[tuple[str, Path]]:
+    """Folders searched for ``<name>.yaml``, in order, each with where it comes from:
+    ``robots/`` beside the scenario (``extra``) or one level up, each folder of
+    ``NSCLI_ROBOTS`` (os.pathsep-separated), ``robots/`` of the working directory, and
+    last the robots shipped with nscli (package data, :mod:`nscli._data`)."""
+    from . import _data
+
+    dirs: list[tuple[str, Path]] = []
     if extra is not None:
-        dirs += [extra / "robots", extra.parent / "robots"]
+        dirs += [("beside the scenario", extra / "robots"), ("beside the scenario", extra.parent / "robots")]
     env = os.environ.get(ROBOT_DIR_ENV)
     if env:
-        dirs += [Path(p) for p in env.split(os.pathsep) if p]
-    dirs += [Path.cwd() / "robots", Path(__file__).resolve().parent.parent / "robots"]
-    out: list[Path] = []
-    for d in dirs:
+        dirs += [(ROBOT_DIR_ENV, Path(p)) for p in env.split(os.pathsep) if p]
+    dirs.append(("./robots", Path.cwd() / "robots"))
+    try:
+        dirs.append(("shipped", _data.folder("robots")))
+    except FileNotFoundError:
+        pass
+    out: list[tuple[str, Path]] = []
+    seen: dict[Path, int] = {}
+    for label, d in dirs:
         d = d.resolve()
-        if d.is_dir() and d not in out:
-            out.append(d)
+        if not d.is_dir():
+            continue
+        if d in seen:  # the same folder reached twice: the shipped label wins (a checkout's robots/)
+            if label == "shipped":
+                out[seen[d]] = (label, d)
+            continue
+        seen[d] = len(out)
+        out.append((label, d))
     return out
+
+
+def robot_dirs(extra: Path | None = None) -> list[Path]:
+    """Folders searched for ``<name>.yaml``, in order (see :func:`robot_sources`)."""
+    return [d for _, d in robot_sources(extra)]
+
+
+def robot_origins(extra: Path | None = None) -> dict[str, list[tuple[str, Path]]]:
+    """Robot name -> every (source, file) that provides it, the one used first."""
+    found: dict[str, list[tuple[str, Path]]] = {}
+    for label, d in robot_sources(extra):
+        for f in sorted(d.glob("*.yaml")):
+            found.setdefault(f.stem, []).append((label, f))
+    return found
 
 
 def available_robots(extra: Path | None = None) -> dict[str, Path]:
     """Robot name -> description file, first found wins."""
-    found: dict[str, Path] = {}
-    for d in robot_dirs(extra):
-        for f in sorted(d.glob("*.yaml")):
-            found.setdefault(f.stem, f)
-    return found
+    return {name: files[0][1] for name, files in robot_origins(extra).items()}
 
 
 @dataclass(frozen=True)
