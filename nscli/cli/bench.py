@@ -13,13 +13,13 @@ from ..bench import bench
 from ..bench import scaling as run_scaling
 from ..scenario import load_scenario
 from . import report
-from .options import duration_option
+from .options import duration_option, resolve_scenarios, scenario_file
 
-DEFAULT = ["scenarios/planar4_sim1.yaml", "scenarios/panda_table.yaml"]
+DEFAULT = ["planar4_sim1", "panda_table"]  # names: ./scenarios/ or shipped
 
 
 @click.command("bench")
-@click.argument("scenarios", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("scenarios", nargs=-1, callback=resolve_scenarios, type=click.Path(dir_okay=False, path_type=Path))
 @duration_option
 @click.option("--rounds", type=click.IntRange(min=1), default=3, show_default=True,
               help="Interleaved floor/full rounds per scenario.")
@@ -47,7 +47,7 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
     if scaling:
         results = {r.scenario: r.as_dict(1e-3) for r in run_scaling(duration or 0.5, rounds, reference=reference)}
     else:
-        paths = list(scenarios) or [Path(p) for p in DEFAULT]
+        paths = list(scenarios) or [scenario_file(Path(p)) for p in DEFAULT]
         over = {"sim.duration": duration} if duration else {}
         loaded = [load_scenario(p, over) for p in paths]
         refs: list = [None] * len(loaded)

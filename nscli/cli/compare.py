@@ -13,7 +13,7 @@ from ..results import atomic_write, run_dir, write_run
 from ..scenario import load_scenario
 from . import report
 from .export import check_single, export_run, file_option, target
-from .options import duration_option, out_option, parse_methods
+from .options import duration_option, out_option, parse_methods, scenario_arg
 from .progress import RunProgress
 from .run import EXIT_DIVERGED, overrides
 
@@ -24,7 +24,7 @@ LEVEL_KEYS = ["priority_leak_max", "priority_leak_max_full", "priority_leak_forc
 
 
 @click.command("compare")
-@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@scenario_arg
 @click.option("--methods", callback=parse_methods, default=None,
               help="Comma-separated methods; the first is the reference of the ratios. [default: all]")
 @out_option

@@ -7,18 +7,24 @@ from pathlib import Path
 import click
 import yaml
 
+from .. import _data
 from ..errors import NscliError
 from ..projectors import METHODS
-from ..robot import RobotModel, available_robots, load_robot_spec
+from ..robot import RobotModel, load_robot_spec, robot_origins
 from ..tasks import KINDS
 
 
 @click.command("list")
 @click.argument("what", type=click.Choice(["robots", "scenarios", "methods", "tasks"]))
-@click.option("--dir", "folder", type=click.Path(file_okay=False, path_type=Path), default=Path("scenarios"),
-              show_default=True, help="Folder of scenario files (for `list scenarios`).")
+@click.option("--dir", "folder", type=click.Path(file_okay=False, path_type=Path), default=_data.USER_SCENARIOS,
+              show_default=True, help="Your folder of scenario files (for `list scenarios`; listed before the shipped ones).")
 def list_cmd(what: str, folder: Path) -> None:
     """List robots (with joints and frames), scenarios, projector methods or task kinds.
+
+    Robots and scenarios say where each comes from: your folders first (a robots/ beside
+    the scenario, NSCLI_ROBOTS, ./robots; ./scenarios or --dir), then those shipped with
+    nscli. A shipped scenario runs by name from anywhere (`nscli run panda_table`);
+    `nscli init NAME` copies it here to start your own.
 
     \b
     Example:
@@ -32,7 +38,8 @@ def list_cmd(what: str, folder: Path) -> None:
         for k, v in KINDS.items():
             click.echo(f"{k:22s} {v}")
     elif what == "robots":
-        for name, path in available_robots().items():
+        for name, sources in robot_origins().items():
+            source, path = sources[0]
             try:
                 rm = RobotModel(load_robot_spec(path))
             except NscliError as exc:
@@ -40,6 +47,8 @@ def list_cmd(what: str, folder: Path) -> None:
                 continue
             click.echo(f"{name}  ({rm.spec.description})")
             click.echo(f"  file:    {path.name} -> {rm.spec.urdf.name}")
+            click.echo(f"  source:  {source} ({path.parent})"
+                       + "".join(f"; hides the one in {s} ({p.parent})" for s, p in sources[1:]))
             click.echo(f"  joints:  {', '.join(rm.joint_names)}")
             click.echo(f"  frames:  {', '.join(rm.user_frames()[:12])}")
             if rm.bodies:
@@ -50,13 +59,32 @@ def list_cmd(what: str, folder: Path) -> None:
                 click.echo(f"  collision bodies: {len(rm.bodies)} on {shown}")
                 click.echo(f"  self-collision pairs disabled by the SRDF: {len(rm.disabled_pairs)}")
     else:
-        files = sorted(folder.glob("*.yaml"))
+        _list_scenarios(folder)
+
+
+def _list_scenarios(folder: Path) -> None:
+    """Your scenarios (``folder``) and the shipped ones, with where each comes from."""
+    shipped = _data.scenario_files()
+    mine = {} if not folder.is_dir() or _same(folder, _data.folder("scenarios")) else \
+        {f.stem: f for f in sorted(folder.glob("*.yaml")) if f.name != _data.SUITE}
+    for title, files in ((f"{folder}/ (yours)", mine), (f"shipped with nscli ({_data.folder('scenarios')})", shipped)):
         if not files:
-            click.echo(f"no scenario files in {folder}")
-        for f in files:
-            try:
-                raw = yaml.safe_load(f.read_text()) or {}
-            except yaml.YAMLError:
-                raw = {}
-            desc = " ".join(str(raw.get("description", "")).split()) if isinstance(raw, dict) else ""
-            click.echo(f"{f.name:32s} {desc[:100]}")
+            continue
+        click.echo(title)
+        for name, f in files.items():
+            hidden = files is shipped and name in mine and _same(folder, _data.USER_SCENARIOS)
+            note = f"  [`nscli run {name}` runs {folder}/{f.name}]" if hidden else ""
+            click.echo(f"  {f.name:32s} {_description(f)[:100]}{note}")
+    click.echo("run one by its name (`nscli run panda_table`), or copy it here to start your own: `nscli init NAME`")
+
+
+def _same(a: Path, b: Path) -> bool:
+    return a.resolve() == b.resolve()
+
+
+def _description(f: Path) -> str:
+    try:
+        raw = yaml.safe_load(f.read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        raw = {}
+    return " ".join(str(raw.get("description", "")).split()) if isinstance(raw, dict) else ""

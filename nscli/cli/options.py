@@ -6,11 +6,35 @@ from pathlib import Path
 
 import click
 
+from .. import _data
+from ..errors import ScenarioError, did_you_mean
 from ..projectors import METHODS
 
 DEFAULT_OUT = Path("results") / "runs"
 
-scenario_args = click.argument("scenarios", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+
+def scenario_file(arg: Path) -> Path:
+    """A scenario argument as a file: a path as given, or a bare name (``panda_table``) from
+    ./scenarios/ or the shipped scenarios (:func:`nscli._data.resolve_scenario`)."""
+    path = _data.resolve_scenario(arg)
+    if _data.is_name(arg) and not path.exists():
+        mine = sorted(p.stem for p in _data.USER_SCENARIOS.glob("*.yaml")) if _data.USER_SCENARIOS.is_dir() else []
+        raise ScenarioError(str(arg), "", "no such file, and no scenario of that name in ./scenarios/ or shipped "
+                            f"with nscli; {did_you_mean(str(arg), mine + list(_data.scenario_files()))} "
+                            "(`nscli list scenarios`)")
+    return path
+
+
+def resolve_scenarios(ctx, param, value):
+    if isinstance(value, tuple):
+        return tuple(scenario_file(v) for v in value)
+    return scenario_file(value) if value is not None else None
+
+
+scenario_args = click.argument("scenarios", nargs=-1, required=True, callback=resolve_scenarios,
+                               type=click.Path(dir_okay=False, path_type=Path))
+#: one scenario (``nscli compare``)
+scenario_arg = click.argument("scenario", callback=resolve_scenarios, type=click.Path(dir_okay=False, path_type=Path))
 out_option = click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT,
                           show_default=True, help="Root folder of the results: OUT/<scenario>/<method>/.")
 duration_option = click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
