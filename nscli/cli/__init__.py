@@ -16,6 +16,7 @@ from ..errors import NscliError
 from .bench import bench_cmd
 from .check import check_cmd
 from .compare import compare_cmd
+from .init import init_cmd
 from .listing import list_cmd
 from .plot import plot_cmd
 from .run import run_cmd
@@ -72,7 +73,7 @@ def main() -> None:
     """
 
 
-for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd, plot_cmd, view_cmd):
+for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd, init_cmd, plot_cmd, view_cmd):
     main.add_command(cmd)
 main.add_command(sweep_cmd)
 main.add_command(check_cmd)

@@ -1,0 +1,96 @@
+"""Starting a project of one's own from the shipped data: ``nscli init``.
+
+Copies shipped scenarios, or the shipped suite with the scenarios it names and its
+baselines, into a folder laid out as nscli looks for things from there::
+
+    DIR/scenarios/<name>.yaml          run by name (`nscli run <name>`, before the shipped one)
+    DIR/scenarios/suite.yaml           the default suite of `nscli check`
+    DIR/results/baselines/<run>/<method>.json
+
+The plan is made and checked before anything is written: a file that exists with other
+content is refused (unless ``force``), an identical one is left alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from . import _data
+from .errors import NscliError, did_you_mean
+from .results import atomic_write
+
+
+class InitError(NscliError):
+    """``nscli init`` cannot copy what was asked."""
+
+
+@dataclass(frozen=True)
+class Copy:
+    source: Path
+    target: Path  # relative to the destination folder
+    state: str  # "new", "same" (identical file there), "replace" (other content, force), "conflict"
+
+
+def plan(names: list[str], dest: Path, force: bool = False) -> list[Copy]:
+    """What ``nscli init NAME...`` (or, without names, the suite) would copy into ``dest``."""
+    src_dir = _data.folder("scenarios")
+    pairs: list[tuple[Path, Path]] = []
+    if names:
+        shipped = _data.scenario_files()
+        for n in names:
+            stem = Path(n).stem if Path(n).suffix in (".yaml", ".yml") else n
+            if stem not in shipped:
+                raise InitError(f"{n}: not a shipped scenario; {did_you_mean(stem, list(shipped))} (`nscli list scenarios`)")
+            pairs.append((shipped[stem], _data.USER_SCENARIOS / shipped[stem].name))
+    else:
+        suite = _data.suite_file()
+        pairs.append((suite, _data.USER_SCENARIOS / suite.name))
+        for f in _suite_scenarios(suite):
+            pairs.append((f, _data.USER_SCENARIOS / f.relative_to(src_dir)))
+        base = _data.baselines_dir()
+        for f in sorted(base.glob("*/*.json")):
+            pairs.append((f, Path("results") / "baselines" / f.relative_to(base)))
+    out: list[Copy] = []
+    seen: set[Path] = set()
+    for src, rel in pairs:
+        if rel in seen:
+            continue
+        seen.add(rel)
+        tgt = dest / rel
+        if not tgt.exists():
+            state = "new"
+        elif tgt.is_file() and tgt.read_bytes() == src.read_bytes():
+            state = "same"
+        else:
+            state = "replace" if force and tgt.is_file() else "conflict"
+        out.append(Copy(src, rel, state))
+    return out
+
+
+def _suite_scenarios(suite: Path) -> list[Path]:
+    """The scenario files the shipped suite names (each inside the shipped scenarios folder)."""
+    raw = yaml.safe_load(suite.read_text()) or {}
+    folder = suite.parent.resolve()
+    files: list[Path] = []
+    for run in raw.get("runs") or []:
+        f = (suite.parent / str(run["scenario"])).resolve()
+        if not f.is_relative_to(folder):  # the layout of DIR/scenarios/ could not hold it
+            raise InitError(f"{suite}: runs: {run['scenario']} lies outside the suite's folder; cannot copy it")
+        files.append(f)
+    return list(dict.fromkeys(files))
+
+
+def copy(copies: list[Copy], dest: Path) -> list[Copy]:
+    """Write the plan's new and replaced files (atomically, file by file); refuse on a conflict."""
+    bad = [c for c in copies if c.state == "conflict"]
+    if bad:
+        shown = ", ".join(str(c.target) for c in bad[:5]) + (", ..." if len(bad) > 5 else "")
+        raise InitError(f"{dest}: {len(bad)} file(s) exist with other content ({shown}); nothing was written. "
+                        "Move them away, choose another folder (--dir), or overwrite them with --force")
+    written = [c for c in copies if c.state in ("new", "replace")]
+    for c in written:
+        atomic_write(dest / c.target, c.source.read_bytes())
+    return written
