@@ -611,6 +611,7 @@ class RunCheck:
     wall_s: float = 0.0
     written: bool = False  # --update wrote its baseline
     previous: bool = False  # a usable baseline existed before this check
+    environment: tuple[str, ...] = ()  # versions etc. that differ from the baseline's (environment_differences)
 
     @property
     def compared(self) -> bool:
@@ -726,17 +727,31 @@ def _short(v: Any) -> str:
     return s if len(s) <= 40 else s[:37] + "..."
 
 
+def environment_differences(base: dict[str, Any], now: dict[str, Any]) -> tuple[str, ...]:
+    """What differs between the environment that made the baseline and this run's:
+    nscli and library versions, Python, the kernel mode (``pin 4.1.0 -> 4.2.0``, baseline
+    first). A change of any of them can move the metrics by more than round-off."""
+    out = []
+    if base.get("nscli_version") != now.get("nscli_version"):
+        out.append(f"nscli {base.get('nscli_version')} -> {now.get('nscli_version')}")
+    blibs = base.get("libraries") or {}
+    out += [f"{k} {blibs.get(k)} -> {v}" for k, v in (now.get("libraries") or {}).items() if blibs.get(k) != v]
+    bpy, npy = (base.get("host") or {}).get("python"), (now.get("host") or {}).get("python")
+    if bpy and npy and bpy != npy:
+        out.append(f"python {bpy} -> {npy}")
+    if base.get("kernels") and now.get("kernels") and base["kernels"] != now["kernels"]:
+        out.append(f"kernels {base['kernels']} -> {now['kernels']}")
+    return tuple(out)
+
+
 def _notes(base: dict[str, Any], now: dict[str, Any]) -> tuple[str, ...]:
     notes = []
     ch = scenario_changes(base, now)
     if ch:
         notes.append("scenario changed since the baseline: " + "; ".join(ch))
-    libs = [f"{k} {base.get('libraries', {}).get(k)} -> {v}" for k, v in (now.get("libraries") or {}).items()
-            if (base.get("libraries") or {}).get(k) != v]
-    if base.get("nscli_version") != now.get("nscli_version"):
-        libs.insert(0, f"nscli {base.get('nscli_version')} -> {now.get('nscli_version')}")
-    if libs:
-        notes.append("versions differ from the baseline's: " + ", ".join(libs))
+    env = environment_differences(base, now)
+    if env:
+        notes.append("versions differ from the baseline's (baseline -> running): " + ", ".join(env))
     bh, nh = base.get("host") or {}, now.get("host") or {}
     if (bh.get("machine"), bh.get("system")) != (nh.get("machine"), nh.get("system")):
         notes.append(f"baseline from another platform ({bh.get('system')} {bh.get('machine')})")
@@ -757,6 +772,7 @@ def check_run(suite: Suite, spec: RunSpec, outcome: Outcome, update: bool = Fals
     rows = compare_docs(spec, base, outcome.doc)
     exps = evaluate(spec, outcome.doc)
     notes = _notes(base, outcome.doc) if base is not None else ()
+    env = environment_differences(base, outcome.doc) if base is not None else ()
     if problem is not None and not (update and "newer" not in problem):
         status = "no-baseline"
     elif (not update and any(r.status in ("regressed", "missing") for r in rows)) or any(e.status == "broken" for e in exps):
@@ -766,7 +782,7 @@ def check_run(suite: Suite, spec: RunSpec, outcome: Outcome, update: bool = Fals
     else:
         status = "ok"
     return RunCheck(spec, bfile, status, rows, exps, baseline_problem=problem, notes=notes, wall_s=outcome.wall_s,
-                    previous=base is not None)
+                    previous=base is not None, environment=env)
 
 
 # --------------------------------------------------------------------------- the report
@@ -817,6 +833,10 @@ class CheckReport:
         c["written"] = sum(r.written for r in self.runs)
         return c
 
+    def environment_of_regressions(self) -> list[str]:
+        """The environment differences of the runs that regressed (each named once)."""
+        return list(dict.fromkeys(d for r in self.runs if r.status == "regressed" for d in r.environment))
+
     def verdict(self) -> str:
         c = self.counts()
         n = c["runs"]
@@ -837,6 +857,10 @@ class CheckReport:
                 parts.append(f"{c['ok'] + c['improved']} metrics within tolerance or better")
             if c["improved"]:
                 parts.append(f"{c['improved']} improved (accept with `nscli check --update`)")
+            env = self.environment_of_regressions()
+            if env:
+                parts.append("the regressed runs' baselines were made with other versions (baseline -> running: "
+                             + ", ".join(env) + "; pin them with `pip install -c constraints.txt`)")
         if c["expectations"]:
             parts.append(f"{c['broken']} of {c['expectations']} expectations broken" if c["broken"]
                          else f"{c['expectations']} expectations hold")
@@ -892,6 +916,8 @@ class CheckReport:
                 items = [f"{x.metric} {_fmt(x.baseline)} -> {_fmt(x.now)} ({x.status})" for x in r.regressions]
                 items += [f"{e.expectation.metric} {e.expectation.describe()}: {e.why}" for e in r.broken]
                 msg = f"{len(r.regressions)} regressed, {len(r.broken)} expectation(s) broken: " + "; ".join(items)
+                if r.environment:
+                    msg += "; versions differ from the baseline's (baseline -> running): " + ", ".join(r.environment)
                 el = ET.SubElement(tc, "failure", {"type": "regression", "message": msg})
                 el.text = "\n".join(items)
             lines = [f"{x.metric}: {_fmt(x.baseline)} -> {_fmt(x.now)} [{x.status}]" for x in r.rows if x.status != "ok"]
@@ -908,6 +934,7 @@ def _run_json(r: RunCheck) -> dict[str, Any]:
         "scenario_file": r.spec.scenario_file, "set": {k: v for k, v in r.spec.overrides},
         "baseline_file": str(r.baseline_file), "baseline_problem": r.baseline_problem, "error": r.error,
         "detail": r.detail, "wall_s": r.wall_s, "written": r.written, "notes": list(r.notes),
+        "environment_differences": list(r.environment),
         "metrics": [{"metric": x.metric, "baseline": x.baseline, "now": x.now, "change": x.change,
                      "change_is_relative": x.relative, "tolerance": x.tolerance.as_dict(), "status": x.status,
                      "in_baseline": x.in_baseline, "in_now": x.in_now} for x in r.rows],

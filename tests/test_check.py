@@ -354,8 +354,8 @@ def test_bad_suite_clear_error(tmp_path: Path, edit, expect):
 def test_usage_errors(stored: Path, tmp_path: Path, monkeypatch):
     r = invoke("check", stored / "suite.yaml", "--only", "nothing*")
     assert r.exit_code == 2 and "no run matches" in r.output
-    monkeypatch.chdir(tmp_path)
-    r = invoke("check")
-    assert r.exit_code == 1 and "scenarios/suite.yaml" in r.output
+    monkeypatch.chdir(tmp_path)  # no suite here: the shipped one is checked, read-only (test_distribution.py)
+    r = invoke("check", "--update")
+    assert r.exit_code == 1 and "scenarios/suite.yaml" in r.output and "nscli init" in r.output
     r = invoke("check", "--help")
     assert r.exit_code == 0 and "Example" in r.output

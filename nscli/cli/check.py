@@ -9,6 +9,7 @@ import click
 from rich.markup import escape
 from rich.table import Table
 
+from .. import _data
 from .. import check as chk
 from . import report
 
@@ -88,7 +89,8 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
               json_out: Path | None, junit_out: Path | None, brief: bool) -> None:
     """Run a SUITE of scenarios x methods and compare their metrics with stored baselines.
 
-    SUITE defaults to scenarios/suite.yaml. Each metric is compared within its tolerance
+    SUITE defaults to scenarios/suite.yaml, or where there is none the suite shipped with
+    nscli (read-only: `nscli init` copies it and its baselines here). Each metric is compared within its tolerance
     and better direction (ok / improved / regressed / new / missing), and the suite's
     `expect:` claims are evaluated. Exit status: 0 all hold, 4 a metric regressed or an
     expectation is broken, 5 a run could not run (invalid scenario, divergence), 1 a
@@ -100,9 +102,18 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
       nscli check --jobs 2 --junit reports/nscli.xml
       nscli check --update --only 'planar4_sim1/*'
     """
-    if not suite.exists() and suite == DEFAULT_SUITE:
-        raise click.ClickException(f"no suite file {suite} here; run from the project root or give SUITE")
+    fallback = not suite.exists() and suite == DEFAULT_SUITE
+    if fallback:
+        if update and baselines is None:
+            raise click.ClickException(f"no {DEFAULT_SUITE} here to update: `nscli init` copies the shipped suite and "
+                                       "its baselines here, then `nscli check --update` updates them")
+        suite = _data.suite_file()
+        click.echo(f"no {DEFAULT_SUITE} here: checking the suite shipped with nscli ({suite}); "
+                   "`nscli init` copies it and its baselines here", err=True)
     s = chk.load_suite(suite, baselines)
+    if update and _data.in_installed_package(s.baselines):
+        raise click.ClickException(f"--update would write into the installed nscli package ({s.baselines}); copy the "
+                                   "suite first (`nscli init`, then `nscli check --update` there) or give --baselines DIR")
     try:
         total = len(s.select(only).runs)
     except chk.SuiteError as exc:
