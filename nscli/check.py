@@ -860,7 +860,7 @@ class CheckReport:
             env = self.environment_of_regressions()
             if env:
                 parts.append("the regressed runs' baselines were made with other versions (baseline -> running: "
-                             + ", ".join(env) + "; pin them with `pip install -c constraints.txt`)")
+                             + ", ".join(env) + "; pin them with `pip install -c results/constraints.txt`)")
         if c["expectations"]:
             parts.append(f"{c['broken']} of {c['expectations']} expectations broken" if c["broken"]
                          else f"{c['expectations']} expectations hold")

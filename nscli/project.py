@@ -6,6 +6,7 @@ baselines, into a folder laid out as nscli looks for things from there::
     DIR/scenarios/<name>.yaml          run by name (`nscli run <name>`, before the shipped one)
     DIR/scenarios/suite.yaml           the default suite of `nscli check`
     DIR/results/baselines/<run>/<method>.json
+    DIR/results/constraints.txt        the library versions they were made with (pip install -c)
 
 The plan is made and checked before anything is written: a file that exists with other
 content is refused (unless ``force``), an identical one is left alone.
@@ -53,6 +54,7 @@ def plan(names: list[str], dest: Path, force: bool = False) -> list[Copy]:
         base = _data.baselines_dir()
         for f in sorted(base.glob("*/*.json")):
             pairs.append((f, Path("results") / "baselines" / f.relative_to(base)))
+        pairs.append((_data.constraints_file(), Path("results") / _data.CONSTRAINTS))
     out: list[Copy] = []
     seen: set[Path] = set()
     for src, rel in pairs:

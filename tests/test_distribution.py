@@ -146,7 +146,8 @@ def test_init_copies_the_suite_and_check_runs_it_here(tmp_path, monkeypatch):
     assert r.exit_code == 0, r.output
     rep = json.loads((tmp_path / "r.json").read_text())
     assert Path(rep["suite"]) == Path("scenarios/suite.yaml") and rep["counts"]["ok"] > 20
-    assert invoke("init").output.startswith("41 file(s) already there and identical")
+    assert (tmp_path / "results" / "constraints.txt").read_bytes() == _data.constraints_file().read_bytes()
+    assert invoke("init").output.startswith("42 file(s) already there and identical")
 
 
 def test_init_refuses_to_overwrite_and_writes_nothing(tmp_path):
@@ -214,12 +215,11 @@ def test_regression_names_the_versions_that_differ(tmp_path):
 
 
 def _constraints() -> dict[str, Requirement]:
-    lines = [ln.split("#")[0].strip() for ln in (ROOT / "constraints.txt").read_text().splitlines()]
+    lines = [ln.split("#")[0].strip() for ln in _data.constraints_file().read_text().splitlines()]
     reqs = [Requirement(ln) for ln in lines if ln]
     return {r.name: r for r in reqs}
 
 
-@pytest.mark.skipif(not CHECKOUT, reason="needs the checkout's constraints.txt")
 def test_constraints_pin_the_versions_every_baseline_was_made_with():
     pins = _constraints()
     for r in pins.values():

@@ -24,6 +24,7 @@ PACKAGES = {"robots": "nscli._data.robots", "scenarios": "nscli._data.scenarios"
 #: the user's scenario folder, relative to the working directory (what `nscli init` writes)
 USER_SCENARIOS = Path("scenarios")
 SUITE = "suite.yaml"
+CONSTRAINTS = "constraints.txt"  # in results/: the library versions the baselines were made with
 
 
 def folder(name: str) -> Path:
@@ -53,6 +54,10 @@ def suite_file() -> Path:
 
 def baselines_dir() -> Path:
     return folder("results") / "baselines"
+
+
+def constraints_file() -> Path:
+    return folder("results") / CONSTRAINTS
 
 
 def in_installed_package(path: Path) -> bool:

@@ -17,8 +17,9 @@ from .. import project
 def init_cmd(names: tuple[str, ...], dest: Path, force: bool) -> None:
     """Start your own scenarios or suite from the shipped ones.
 
-    Without NAME: the shipped suite (scenarios/suite.yaml), the scenarios it names and
-    their baselines (results/baselines/), so that `nscli check` runs it from this folder.
+    Without NAME: the shipped suite (scenarios/suite.yaml), the scenarios it names,
+    their baselines (results/baselines/) and the library versions those were made with
+    (results/constraints.txt, for pip install -c), so that `nscli check` runs it here.
     With NAMEs (`nscli list scenarios`): those scenarios into scenarios/, which `nscli run
     NAME` then uses before the shipped ones. Existing files with other content are
     refused (nothing is written) unless --force; identical ones are left alone.
