@@ -18,8 +18,10 @@ jobs:
           python-version: "3.11"
           cache: pip
       - name: Install
-        # this repository; elsewhere e.g. pip install "nscli @ git+https://<your nscli remote>"
-        run: python -m pip install -e ".[test]"
+        # this repository, with the versions the baselines were made with; in your own
+        # repository: pip install -c results/constraints.txt "nscli @ <wheel, sdist or git URL>"
+        # (README, "Use it in your project's CI"), and drop the Tests step if you have none
+        run: python -m pip install -c results/constraints.txt -e ".[test]"
       - name: Tests
         run: python -m pytest -q
       - name: Regression check against results/baselines
