@@ -175,7 +175,9 @@ def test_check_without_a_suite_here_checks_the_shipped_one_read_only(tmp_path, m
     assert not _data.in_installed_package(tmp_path)
 
 
-def test_init_plan_of_names(tmp_path):
+def test_init_help_and_plan_of_names(tmp_path):
+    r = invoke("init", "--help")
+    assert r.exit_code == 0 and "Example" in r.output and "init" in invoke("--help").output
     plan = project.plan(["panda_table", "slider_wall.yaml"], tmp_path)
     assert [(str(c.target), c.state) for c in plan] == [("scenarios/panda_table.yaml", "new"),
                                                         ("scenarios/slider_wall.yaml", "new")]
