@@ -69,9 +69,18 @@ def test_every_data_file_of_the_shipped_folders_is_in_the_wheel_globs():
             files = [p for p in files if p.relative_to(top).parts[0] in ("baselines", "README.md")]
         assert files
         for p in files:
-            rel = p.relative_to(top).as_posix()
-            assert any(fnmatch.fnmatch(rel, g) or (g.startswith("**/") and fnmatch.fnmatch(rel, g[3:]))
-                       for g in globs[pkg]), f"{name}/{rel} is not matched by the package-data globs of {pkg}"
+            assert _shipped(p.relative_to(top).as_posix(), globs[pkg]), f"{name}/{p.relative_to(top)} is not in {pkg}'s globs"
+    # data files inside the nscli package too (include-package-data is off: only the globs ship)
+    for p in (ROOT / "nscli").rglob("*"):
+        if not p.is_file() or p.suffix in (".py", ".pyc") or "__pycache__" in p.parts:
+            continue
+        pkg_dir = next(d for d in p.parents if (d / "__init__.py").is_file())
+        pkg = ".".join(pkg_dir.relative_to(ROOT).parts)
+        assert _shipped(p.relative_to(pkg_dir).as_posix(), globs.get(pkg, [])), f"{p.relative_to(ROOT)} is not in {pkg}'s globs"
+
+
+def _shipped(rel: str, globs: list[str]) -> bool:
+    return any(fnmatch.fnmatch(rel, g) or (g.startswith("**/") and fnmatch.fnmatch(rel, g[3:])) for g in globs)
 
 
 # --------------------------------------------------------------------------- lookups
