@@ -21,7 +21,6 @@ import yaml
 
 from . import _data
 from .errors import NscliError, did_you_mean
-from .results import atomic_write
 
 
 class InitError(NscliError):
@@ -92,6 +91,8 @@ def copy(copies: list[Copy], dest: Path) -> list[Copy]:
         shown = ", ".join(str(c.target) for c in bad[:5]) + (", ..." if len(bad) > 5 else "")
         raise InitError(f"{dest}: {len(bad)} file(s) exist with other content ({shown}); nothing was written. "
                         "Move them away, choose another folder (--dir), or overwrite them with --force")
+    from .results import atomic_write  # (results imports the runner: not at import time of the CLI)
+
     written = [c for c in copies if c.state in ("new", "replace")]
     for c in written:
         atomic_write(dest / c.target, c.source.read_bytes())
