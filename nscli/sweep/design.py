@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +12,8 @@ import numpy as np
 
 from ..errors import NscliError, did_you_mean
 from ..jobs import METHOD_KEY
-from ..projectors import METHODS
+from ..registry import methods as _methods
+from ..registry import shipped_methods
 
 FIGURE_METRICS = ("torque_jump_max", "projected_torque_rate_max", "torque_rate_violations",
                   "levels.*.priority_leak_max", "levels.*.activation_switches", "levels.*.error_final")
@@ -82,7 +83,7 @@ class SweepDesign:
     name: str
     scenarios: tuple[Path, ...]
     grid: tuple[Axis, ...] = ()
-    methods: tuple[str, ...] = tuple(METHODS)
+    methods: tuple[str, ...] = field(default_factory=lambda: tuple(shipped_methods()))
     seeds: tuple[int, ...] = (0,)
     base_seed: int = 0
     variations: tuple[Variation, ...] = ()
@@ -96,9 +97,9 @@ class SweepDesign:
         where = self.source or "sweep"
         if not self.scenarios:
             raise SweepError(where, "scenarios", "give at least one scenario file")
-        bad = [m for m in self.methods if m not in METHODS]
+        bad = [m for m in self.methods if m not in _methods()]
         if bad or not self.methods:
-            raise SweepError(where, "methods", f"{bad or self.methods!r}: {did_you_mean(str(bad[0]) if bad else '', METHODS)}")
+            raise SweepError(where, "methods", f"{bad or self.methods!r}: {did_you_mean(str(bad[0]) if bad else '', _methods())}")
         keys = [a.key for a in self.grid]
         for a in self.grid:
             if a.key == METHOD_KEY:
