@@ -1,0 +1,265 @@
+#!/usr/bin/env python3
+"""Mutation testing of nscli's physics, metrics, schedule and exit codes.
+
+Each mutant is one small text change to one source file (a sign, a factor, a dropped
+term, a swapped branch: the mistakes a reviewer would try). For each, in a private copy
+of the source tree, the change is applied, a focused test selection is run
+(``pytest -x``: the first failing test kills the mutant) and the change is reverted. A
+mutant that no selected test notices *survives*: a wrong result the suite would pass.
+
+    python tools/mutate.py                 # all mutants against the working tree
+    python tools/mutate.py --rev main      # ... against a committed revision (git archive)
+    python tools/mutate.py --only M3,K1    # some of them
+    python tools/mutate.py --list          # what the mutants are
+
+The copy lives in a temporary folder (numba compiles its kernels there once, and again
+for every mutant of a kernel file). Selections are named per mutant; test files that
+do not exist in the tree are left out, so an older revision runs the same command with
+the tests it had. The result is a Markdown table on stdout (``--json FILE`` for the
+record). It takes tens of minutes on two cores; it is not part of CI. docs/mutation.md
+holds the last result.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# --------------------------------------------------------------------------- selections
+#: focused test selections (pytest arguments); missing files are dropped
+SELECTIONS: dict[str, list[str]] = {
+    "tau_mu": ["tests/test_tau_mu.py", "tests/test_paper_claims.py::test_sim1_tau_mu_is_power_conserving_but_not_small",
+               "tests/test_paper_claims.py::test_sim1_all_levels_converge_within_half_a_second",
+               "tests/test_paper_claims.py::test_sim2_energies"],
+    "tau_mu_ref": ["tests/test_tau_mu.py", "tests/test_kernel_compensation.py", "tests/test_compensation_batch.py"],
+    "energy": ["tests/test_tau_mu.py", "tests/test_compensation_batch.py", "tests/test_paper_claims.py::test_sim2_energies"],
+    "metrics": ["tests/test_metrics.py", "tests/test_paper_claims.py", "tests/test_schedule.py"],
+    "schedule": ["tests/test_schedule_events.py", "tests/test_schedule.py"],
+    "check": ["tests/test_exit_codes.py", "tests/test_check.py"],
+    "sweep": ["tests/test_exit_codes.py", "tests/test_sweep.py"],
+    "determinism": ["tests/test_determinism.py", "tests/test_cli.py::test_deterministic_bitwise"],
+}
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    file: str
+    old: str
+    new: str
+    selection: str
+    what: str
+
+
+KC = "nscli/kernels/compensation.py"
+C = "nscli/compensation.py"
+R = "nscli/runner.py"
+MT = "nscli/metrics.py"
+S = "nscli/schedule.py"
+
+MUTANTS: list[Mutant] = [
+    # tau_mu, 2013 eq. (22): the issue's table and the kernel's terms
+    Mutant("R1", R, "tmu = ctl.tau_mu(state, evals)", "tmu = 0.5 * ctl.tau_mu(state, evals)", "tau_mu",
+           "tau_mu x 0.5 (both kernel modes)"),
+    Mutant("R2", R, "tmu = ctl.tau_mu(state, evals)", "tmu = -ctl.tau_mu(state, evals)", "tau_mu",
+           "tau_mu negated"),
+    Mutant("K1", KC, "scale = speed / (2.0 * h)", "scale = speed / h", "tau_mu",
+           "kernel: derivative of the 2013 coordinates doubled"),
+    Mutant("K2", KC, "y[i] = t - dt", "y[i] = t + dt", "tau_mu",
+           "kernel: sign of dJbar_i X_r v_r"),
+    Mutant("K3", KC, "u[i] = t + cwr[i]", "u[i] = t", "tau_mu",
+           "kernel: M^-1 C X_r v_r term dropped"),
+    Mutant("K4", KC, "        tau[i] += last[i]\n", "        tau[i] += 0.0 * last[i]\n", "tau_mu",
+           "kernel: the last level's row of eq. (22) dropped"),
+    Mutant("K5", KC, "s[j, i] += cw[i]", "s[j, i] -= cw[i]", "tau_mu",
+           "kernel: sign of M^-1 C X_j v_j"),
+    Mutant("K6", KC, "                if j != lev:\n", "                if True:\n", "tau_mu",
+           "kernel: diagonal block mu_ii included"),
+    Mutant("K7", KC, "dt += (X[1, i, p] - X[2, i, p]) * scale * vel[p]",
+           "dt += (X[1, i, p] - X[2, i, p]) * scale * vel[p] * 0.0", "tau_mu",
+           "kernel: dX_j term dropped"),
+    Mutant("C1", C, "blk = Jb_i @ (Minv_C @ Xj + dXj)", "blk = Jb_i @ (Minv_C @ Xj - dXj)", "tau_mu_ref",
+           "reference: sign of dX_j"),
+    Mutant("C2", C, "            if j == i:\n                continue\n", "", "tau_mu_ref",
+           "reference: diagonal block mu_ii included"),
+    Mutant("C3", C, "blk = Jb_i @ Minv_C @ Xj - dJb @ Xj", "blk = Jb_i @ Minv_C @ Xj", "tau_mu_ref",
+           "reference: dJbar_i X_r dropped"),
+    Mutant("C4", C, "out[:, r - 1] = total - acc", "out[:, r - 1] = total", "energy",
+           "level energies: the lowest level gets the total kinetic energy"),
+    Mutant("C5", C, "Z = J @ Minv @ Na  # eq. (13)", "Z = J @ Minv  # eq. (13)", "energy",
+           "level energies: Z_i without the null space projector"),
+    # metrics
+    Mutant("M1", MT, "return 0.0 if above.size == 0 else float(t[above[-1] + 1])",
+           "return float(t[np.nonzero(err < tol)[0][0]])", "metrics",
+           "settling_time = first time below tolerance, not below for good"),
+    Mutant("M2", MT, "if last is not None and s != last:", "if last is not None and s != last and s == 1:", "metrics",
+           "activation_switches counts only 0 -> 1"),
+    Mutant("M3", MT, "+ (1 if N and engaged[0] else 0))", "+ 0)", "metrics",
+           "contact_episodes misses an episode already open at t = 0"),
+    Mutant("M4", MT, "_f(np.min(npj[ok] / nr[ok]))", "_f(np.mean(npj[ok] / nr[ok]))", "metrics",
+           "feasibility_ratio_min is a mean"),
+    Mutant("M5", MT, "_max(np.abs(np.diff(lower, axis=0)))", "_max(np.abs(np.diff(raw_lower, axis=0)))", "metrics",
+           "projected_torque_rate_max of the unprojected torques"),
+    Mutant("M6", MT, 'int(np.sum(s.saturated))', 'int(np.any(s.saturated))', "metrics",
+           "torque_saturation_steps counts 0/1"),
+    Mutant("M7", MT, "S = s.kinetic[:, i] + s.potential[:, i]", "S = s.potential[:, i]", "metrics",
+           "energy_final without the kinetic part"),
+    Mutant("M8", MT, "int(np.sum(jump / dt > sc.metrics.torque_rate_limit))",
+           "int(np.sum(jump > sc.metrics.torque_rate_limit))", "metrics",
+           "torque_rate_violations compare the step, not the rate"),
+    Mutant("M9", MT, "in_jump = (tj >= w0) & (tj <= w1 + 0.5 * dt)", "in_jump = (tj > w0) & (tj <= w1 + 0.5 * dt)",
+           "metrics", "event torque_jump_max misses the step at the event's start"),
+    Mutant("M10", MT, "settle = 0.0 if above.size == 0 else float(ta[above[-1] + 1] - w1)",
+           "settle = 0.0 if above.size == 0 else float(ta[above[-1] + 1] - w0)", "metrics",
+           "event settling_time_after counted from the window's start"),
+    Mutant("M11", MT, "after = (t > w1) & (t < nxt)", "after = (t > w0) & (t < nxt)", "metrics",
+           "event leak 'after' includes the window"),
+    Mutant("M12", MT, 'L["time_full"] = float(np.sum(a >= FULL) * dt)', 'L["time_full"] = float(np.sum(a > 0.0) * dt)',
+           "metrics", "time_full = time active"),
+    Mutant("M13", MT, "_f(np.sqrt(np.mean(e * e)))", "_f(np.mean(np.abs(e)))", "metrics",
+           "error_rms is a mean absolute error"),
+    Mutant("M14", MT, 'L["priority_leak_max_full"] = _max(s.leak_acc[full, i])',
+           'L["priority_leak_max_full"] = _max(s.leak_acc[trans, i])', "metrics",
+           "leak while fully active taken over the transition steps"),
+    Mutant("M15", MT, 'torque_max"] = _max(np.abs(s.tau))',
+           'torque_max"] = _max(s.tau)', "metrics", "torque_max without abs"),
+    # schedule
+    Mutant("S1", S, "            s, _ = self.progress(e, t)\n            task.K",
+           "            s = 1.0 if t >= self.start[e.index] else 0.0\n            task.K", "schedule",
+           "set jumps instead of blending"),
+    Mutant("S2", S, "        # move: X at its old level with 1 - s and at its new level with s\n",
+           "        return [(y, 1.0) for y in new]\n", "schedule", "move jumps"),
+    Mutant("S3", S, "        if e.kind == \"swap\":  # (..., B[s], A[1-s], ..., A[s], B[1-s], ...)\n",
+           "        if e.kind == \"swap\":\n            return [(y, 1.0) for y in new]\n        if False:\n", "schedule",
+           "swap jumps"),
+    Mutant("S4", S, "return [(i, 1.0 - s if i == e.tasks[0] else 1.0) for i in old]",
+           "return [(i, 1.0 if i == e.tasks[0] else 1.0) for i in old]", "schedule",
+           "deactivate jumps at the end of its window"),
+    Mutant("S5", S, "return [(i, s if i == e.tasks[0] else 1.0) for i in new]",
+           "return [(i, 1.0 if i == e.tasks[0] else 1.0) for i in new]", "schedule",
+           "activate jumps at the start of its window"),
+    Mutant("S6", S, "return x > value if op == \"above\" else x < value",
+           "return x < value if op == \"above\" else x > value", "schedule",
+           "trigger above/below swapped"),
+    Mutant("S7", S, '(1.0 - s) * vo + s * vn + ds * (xn - xo)', '(1.0 - s) * vo + s * vn', "schedule",
+           "set: s' (x_new - x_old) dropped from x_d'"),
+    Mutant("S8", S, 'x = float(gate[i] if quantity == "activation" else z[i])',
+           'x = float(z[i] if quantity == "activation" else gate[i])', "schedule",
+           "trigger reads z for activation and vice versa"),
+    # exit codes
+    Mutant("X1", "nscli/check.py", "        if self.baseline_problems:\n            return 1\n"
+           "        if any(r.status == \"regressed\" for r in self.runs):\n            return EXIT_REGRESSION\n",
+           "        if any(r.status == \"regressed\" for r in self.runs):\n            return EXIT_REGRESSION\n"
+           "        if self.baseline_problems:\n            return 1\n", "check",
+           "check returns 4 before 1"),
+    Mutant("X2", "nscli/check.py", 'or any(e.status == "broken" for e in exps):',
+           'or (not update and any(e.status == "broken" for e in exps)):', "check",
+           "check --update ignores broken expectations"),
+    Mutant("X3", "nscli/check.py", "        if self.failed:\n            return EXIT_FAILED_RUN\n", "", "check",
+           "check: a run that could not run is not 5"),
+    Mutant("W1", "nscli/cli/sweep.py", "raise SystemExit(EXIT_DIVERGED)", "raise SystemExit(0)", "sweep",
+           "sweep exits 0 when a run diverged"),
+    # determinism
+    Mutant("D1", R, "tau = sum_levels(out.tau, state.g, gcomp)",
+           "tau = sum_levels(out.tau, state.g, gcomp) * (1.0 + 1e-7 * (hash('nscli') % 1000) / 1000.0)",
+           "determinism", "torque scaled by 1 + 1e-7 x (a per-process hash)"),
+]
+
+
+def copy_tree(dest: Path, rev: str | None) -> None:
+    if rev:
+        arch = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=arch, check=True)
+    else:
+        files = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard"],
+                               check=True, capture_output=True, text=True).stdout.split()
+        for f in files:
+            src = ROOT / f
+            if src.is_file():
+                (dest / f).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, dest / f)
+
+
+def run_tests(tree: Path, selection: list[str], timeout: float) -> tuple[str, float, str]:
+    args = [a for a in selection if (tree / a.split("::")[0]).exists()]
+    if not args:
+        return "no-tests", 0.0, ""
+    env = dict(os.environ, PYTHONPATH=str(tree), NSCLI_NO_PROGRESS="1", PYTHONDONTWRITEBYTECODE="1")
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *args],
+                           cwd=tree, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "killed (timeout)", time.perf_counter() - t0, ""
+    wall = time.perf_counter() - t0
+    last = [ln for ln in p.stdout.splitlines() if ln.strip()]
+    failed = next((ln.split()[1] for ln in last if ln.startswith("FAILED ")), "")
+    return ("survived" if p.returncode == 0 else "killed"), wall, failed
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rev", help="a git revision to test instead of the working tree")
+    ap.add_argument("--only", help="comma-separated mutant names")
+    ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    ap.add_argument("--json", type=Path, help="write the results as JSON here")
+    ap.add_argument("--timeout", type=float, default=600.0, help="per mutant [s]")
+    a = ap.parse_args()
+    todo = MUTANTS if not a.only else [m for m in MUTANTS if m.name in a.only.split(",")]
+    if a.list:
+        for m in todo:
+            print(f"{m.name:4} {m.file:32} [{m.selection}] {m.what}")
+        return 0
+    results = []
+    with tempfile.TemporaryDirectory(prefix="nscli-mutate-") as tmp:
+        tree = Path(tmp)
+        copy_tree(tree, a.rev)
+        # the unmutated tree must pass every selection used (else a "kill" means nothing)
+        used = sorted({m.selection for m in todo})
+        for sel in used:
+            st, wall, failed = run_tests(tree, SELECTIONS[sel], a.timeout)
+            print(f"# unmutated [{sel}]: {st} in {wall:.0f} s {failed}", file=sys.stderr, flush=True)
+            if st not in ("survived", "no-tests"):
+                print(f"the unmutated tree fails selection {sel}: {failed}", file=sys.stderr)
+                return 2
+        for m in todo:
+            path = tree / m.file
+            src = path.read_text()
+            n = src.count(m.old)
+            if n != 1:
+                results.append({**m.__dict__, "status": f"not applicable ({n} matches)", "wall_s": 0.0, "by": ""})
+                continue
+            path.write_text(src.replace(m.old, m.new))
+            try:
+                st, wall, failed = run_tests(tree, SELECTIONS[m.selection], a.timeout)
+            finally:
+                path.write_text(src)
+            results.append({**m.__dict__, "status": st, "wall_s": round(wall, 1), "by": failed})
+            print(f"# {m.name}: {st} ({wall:.0f} s) {failed}", file=sys.stderr, flush=True)
+    killed = sum(r["status"].startswith("killed") for r in results)
+    survived = [r for r in results if r["status"] == "survived"]
+    counted = killed + len(survived)
+    print(f"revision: {a.rev or 'working tree'}; {len(results)} mutants, {killed} killed, {len(survived)} survived"
+          + (f", score {killed / counted:.0%}" if counted else ""))
+    print()
+    print("| mutant | file | change | selection | status | first failing test |")
+    print("|---|---|---|---|---|---|")
+    for r in results:
+        print(f"| {r['name']} | {r['file']} | {r['what']} | {r['selection']} | {r['status']} | {r['by']} |")
+    if a.json:
+        a.json.write_text(json.dumps({"rev": a.rev, "results": results}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
