@@ -1,0 +1,187 @@
+"""The numbers docs/findings.md and README quote from the shipped runs, against the
+committed baselines (which `nscli check` compares with fresh runs in CI), to the precision
+they are printed with. A change that moves a quoted metric fails here until the text is
+regenerated, so the docs cannot drift from what the simulation does.
+
+Numbers the docs quote from runs that are not in the suite (N'_max 2 and 20 of the
+slider, the 3-DOF fast approach) are asserted by the tests that make those runs
+(test_paper_claims.py); benchmark timings are measurements, not asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from nscli import check as chk
+from nscli.metrics import flatten
+
+ROOT = Path(__file__).resolve().parent.parent
+FINDINGS = (ROOT / "docs" / "findings.md").read_text()
+README = (ROOT / "README.md").read_text()
+BASE = ROOT / "results" / "baselines"
+
+
+def m(run: str, key: str):
+    return flatten(json.loads((BASE / f"{run}.json").read_text())["metrics"])[key]
+
+
+def g(digits: int):
+    """%.{digits}g as the docs print it: 1.88e-7, not 1.88e-07."""
+    def f(x):
+        return re.sub(r"e-0(\d)", r"e-\1", f"{x:.{digits}g}")
+    return f
+
+
+def fixed(places: int):
+    return lambda x: f"{x:.{places}f}"
+
+
+def i(x):
+    return str(int(x))
+
+
+def cells(doc: str, prefix: str) -> list[str]:
+    """The cells of the one table row starting with ``prefix``."""
+    lines = [ln for ln in doc.splitlines() if ln.startswith(prefix)]
+    assert len(lines) == 1, (prefix, lines)
+    return [c.strip() for c in lines[0].strip().strip("|").split("|")]
+
+
+P3 = "planar3_singularity"
+P3I = "planar3_singularity_identity"
+S = "levels.singularity."
+ROWS = [  # (row prefix, [(cell, run, metric, format)])
+    ("| dynamic | continuous |", [(2, f"{P3}/continuous", "torque_jump_max", g(3)), (3, f"{P3}/continuous", "torque_rate_violations", i),
+                                 (4, f"{P3}/continuous", S + "activation_switches", i), (5, f"{P3}/continuous", S + "time_full", fixed(3)),
+                                 (8, f"{P3}/continuous", S + "z_min", fixed(3))]),
+    ("| dynamic | discontinuous |", [(2, f"{P3}/discontinuous", "torque_jump_max", g(3)),
+                                    (3, f"{P3}/discontinuous", "torque_rate_violations", i),
+                                    (4, f"{P3}/discontinuous", S + "activation_switches", i),
+                                    (5, f"{P3}/discontinuous", S + "time_full", fixed(3)),
+                                    (6, f"{P3}/discontinuous", S + "priority_leak_max_full", g(2)),
+                                    (7, f"{P3}/discontinuous", S + "priority_leak_force_max_full", g(2)),
+                                    (8, f"{P3}/discontinuous", S + "z_min", fixed(3))]),
+    ("| dynamic | dls |", [(2, f"{P3}/dls", "torque_jump_max", g(3)), (3, f"{P3}/dls", "torque_rate_violations", i),
+                          (4, f"{P3}/dls", S + "activation_switches", i), (5, f"{P3}/dls", S + "time_full", fixed(3)),
+                          (8, f"{P3}/dls", S + "z_min", fixed(3))]),
+    ("| identity | continuous |", [(2, f"{P3I}/continuous", "torque_jump_max", g(3)),
+                                  (3, f"{P3I}/continuous", "torque_rate_violations", i),
+                                  (8, f"{P3I}/continuous", S + "z_min", fixed(3))]),
+    ("| identity | discontinuous |", [(2, f"{P3I}/discontinuous", "torque_jump_max", g(3)),
+                                     (3, f"{P3I}/discontinuous", "torque_rate_violations", i),
+                                     (4, f"{P3I}/discontinuous", S + "activation_switches", i),
+                                     (5, f"{P3I}/discontinuous", S + "time_full", fixed(3)),
+                                     (6, f"{P3I}/discontinuous", S + "priority_leak_max_full", g(2)),
+                                     (7, f"{P3I}/discontinuous", S + "priority_leak_force_max_full", g(2)),
+                                     (8, f"{P3I}/discontinuous", S + "z_min", fixed(3))]),
+    ("| 5 |", [(1, "slider_wall/continuous", "torque_jump_max", fixed(2)),
+               (2, "slider_wall/discontinuous", "torque_jump_max", g(3)),
+               (3, "slider_wall/discontinuous", "levels.wall.activation_switches", i)]),
+] + [
+    (f"| {meth} | ", [(1, f"panda_table/{meth}", "torque_jump_max", fmt), (2, f"panda_table/{meth}", "torque_rate_violations", i),
+                      (3, f"panda_table/{meth}", "levels.table_avoidance.activation_switches", i),
+                      (4, f"panda_table/{meth}", "levels.table_avoidance.contact_episodes", i),
+                      (5, f"panda_table/{meth}", "levels.table_avoidance.min_distance", fixed(3))])
+    for meth, fmt in (("continuous", g(2)), ("discontinuous", g(3)), ("dls", fixed(1)))
+]
+BAXTER = [  # second table with method rows: baxter_hands (its own prefix: 7 cells)
+    (meth, [(1, "torque_jump_max", jf), (2, "torque_rate_violations", i), (3, "levels.hands.activation_switches", i),
+            (4, "levels.hands.min_distance", fixed(3)), (5, "feasibility_ratio_min", ff),
+            (6, "levels.right_tcp.error_rms", fixed(3))])
+    for meth, jf, ff in (("continuous", g(2), g(2)), ("discontinuous", g(3), g(2)), ("dls", g(3), g(2)))
+]
+UR5 = [
+    ("| continuous (A_des", "continuous", g(2), g(2)), ("| discontinuous (epsilon", "discontinuous", g(3), g(2)),
+    ("| dls (lambda", "dls", g(2), g(3)),
+]
+
+
+def section(title: str) -> str:
+    """The text of the findings section whose heading contains ``title``."""
+    parts = re.split(r"^## ", FINDINGS, flags=re.M)
+    hit = [p for p in parts if title in p.splitlines()[0]]
+    assert len(hit) == 1, title
+    return hit[0]
+
+
+@pytest.mark.parametrize("prefix, quoted", ROWS, ids=[r[0] for r in ROWS])
+def test_findings_tables(prefix, quoted):
+    doc = section("Fig. 10-11") if prefix.startswith(("| continuous", "| discontinuous", "| dls")) else FINDINGS
+    c = cells(doc, prefix)
+    for k, run, key, fmt in quoted:
+        assert c[k] == fmt(m(run, key)), (prefix, key, c[k], m(run, key))
+
+
+@pytest.mark.parametrize("meth, quoted", BAXTER, ids=[b[0] for b in BAXTER])
+def test_findings_baxter(meth, quoted):
+    c = cells(section("Fig. 8-9"), f"| {meth} |")
+    for k, key, fmt in quoted:
+        assert c[k] == fmt(m(f"baxter_hands/{meth}", key)), (key, c[k])
+
+
+@pytest.mark.parametrize("prefix, meth, jf, lf", UR5, ids=[u[1] for u in UR5])
+def test_findings_ur5(prefix, meth, jf, lf):
+    c = cells(FINDINGS, prefix)
+    run = f"ur5_singularity/{meth}"
+    assert c[1] == jf(m(run, "torque_jump_max")) and c[2] == i(m(run, "torque_rate_violations"))
+    assert c[3] == lf(m(run, "levels.tcp.priority_leak_max"))
+    assert c[4] == fixed(3)(m(run, "levels.tcp.error_rms")) and c[5] == i(m(run, "torque_saturation_steps"))
+
+
+def test_findings_dynamic_hierarchies():
+    for prefix, run, k in (("| panda_task_switch | orientation enters |", "panda_task_switch", 0),
+                           ("| panda_task_switch | orientation leaves |", "panda_task_switch", 1),
+                           ("| planar4_priority_swap | rotation", "planar4_priority_swap", 0),
+                           ("| planar4_priority_swap | and back |", "planar4_priority_swap", 1)):
+        c = cells(FINDINGS, prefix)
+        ev = f"events[{k}]."
+        jc = m(f"{run}/continuous", ev + "torque_jump_max")
+        leak = m(f"{run}/continuous", ev + "priority_leak_max_after")
+        assert c[2].split(" / ")[:2] == [g(2)(jc), i(m(f"{run}/continuous", ev + "torque_rate_violations"))], c
+        assert c[2].split(" / ")[2] == g(1)(leak) and leak < 1e-14  # strict after the window
+        jd = m(f"{run}/discontinuous", ev + "torque_jump_max")
+        assert c[3].split(" / ") == [g(3)(jd), i(m(f"{run}/discontinuous", ev + "torque_rate_violations"))], c
+
+
+def test_findings_sentences():
+    FINDINGS = " ".join(globals()["FINDINGS"].split())  # sentences wrap across lines
+    r1, r2 = "planar4_sim1/continuous", "planar4_sim2/continuous"
+    st = [fixed(3)(m(r1, f"levels.{n}.settling_time")) for n in ("tcp", "rotation", "joint1")]
+    assert f"TCP {st[0]} s, rotation {st[1]} s, joint 1 {st[2]} s" in FINDINGS
+    assert f"tau_mu peaks at {fixed(1)(m(r1, 'tau_mu_max'))} Nm while its power max |tau_mu^T q'| is " \
+           f"{g(3)(m(r1, 'tau_mu_power_max'))} W" in FINDINGS
+    st2 = " / ".join(fixed(3)(m(r2, f"levels.{n}.settling_time")) for n in ("tcp", "rotation", "joint1"))
+    assert f"tau_mu peaks at {g(3)(m(r2, 'tau_mu_max'))} Nm with power {g(3)(m(r2, 'tau_mu_power_max'))} W. " \
+           f"Settling: {st2} s" in FINDINGS
+    j = "panda_joint_limit/"
+    sw = "levels.joint1_stop.activation_switches"
+    assert (f"continuous {g(2)(m(j + 'continuous', 'torque_jump_max'))} Nm largest step, {i(m(j + 'continuous', sw))} "
+            f"switches; discontinuous {g(3)(m(j + 'discontinuous', 'torque_jump_max'))} Nm, "
+            f"{i(m(j + 'discontinuous', sw))} switches; dls {g(3)(m(j + 'dls', 'torque_jump_max'))} Nm, "
+            f"{i(m(j + 'dls', sw))} switches") in FINDINGS
+    assert "every method keeps the joint below 0.43 rad" in FINDINGS
+    for meth in ("continuous", "discontinuous", "dls"):
+        assert m(j + meth, "levels.joint1_stop.z_max") < 0.43  # z = the joint angle
+
+
+def test_findings_identity_dls_row_fresh():
+    """The one row of the planar3 table that is not a suite run: run it."""
+    from scenario_runs import run
+
+    _, mm = run(P3, **{"projector.method": "dls", "projector.weighting": "identity"})
+    L = mm["levels"]["singularity"]
+    c = cells(FINDINGS, "| identity | dls |")
+    assert c[2:6] == [g(3)(mm["torque_jump_max"]), i(mm["torque_rate_violations"]), i(L["activation_switches"]),
+                      fixed(3)(L["time_full"])]
+    assert c[8] == fixed(3)(L["z_min"])
+
+
+def test_readme_suite_counts():
+    suite = chk.load_suite(ROOT / "scenarios" / "suite.yaml")
+    n_exp = sum(len(s.expectations) for s in suite.runs)
+    assert f"**The shipped suite** (`scenarios/suite.yaml`, {len(suite.runs)} runs)" in README
+    assert f"and {n_exp} expectations" in README
