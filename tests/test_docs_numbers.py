@@ -185,3 +185,16 @@ def test_readme_suite_counts():
     n_exp = sum(len(s.expectations) for s in suite.runs)
     assert f"**The shipped suite** (`scenarios/suite.yaml`, {len(suite.runs)} runs)" in README
     assert f"and {n_exp} expectations" in README
+
+
+@pytest.mark.parametrize("n_max", [2, 20])
+def test_findings_slider_rows_fresh(n_max):
+    """The slider table's N'_max = 2 and 20 rows (the suite runs N'_max = 5): run them."""
+    from scenario_runs import run
+
+    act = {"tasks.wall.activation": {"full": 0.8, "n_max": n_max, "direction": "increasing"}}
+    _, mc = run("slider_wall", **act)
+    _, md = run("slider_wall", **act, **{"projector.method": "discontinuous"})
+    c = cells(FINDINGS, f"| {n_max} |")
+    assert c[1:] == [fixed(2)(mc["torque_jump_max"]), g(3)(md["torque_jump_max"]),
+                     i(md["levels"]["wall"]["activation_switches"])]

@@ -7,6 +7,8 @@ docs/findings.md gives the numbers.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scenario_runs import run
@@ -59,6 +61,7 @@ def test_sim2_energies():
     bumps = dS3[dS3 > 0].sum()
     assert 0 < bumps < 1e-3  # the finding: small, but not zero
     assert np.diff(S[t >= 1.0, 2]).max() <= 1e-12
+    assert np.diff(S[:, 0]).max() <= 1e-12  # Prop. 1: S_1 never increases, from t = 0
     assert S[-1, 0] < 1e-9 and m["levels"]["tcp"]["settling_time"] < 1.0
 
 
@@ -80,6 +83,14 @@ def test_planar3_continuous_removes_torque_jumps(planar3, weighting):
     assert md["levels"]["singularity"]["activation_switches"] > 10
     assert md["torque_jump_max"] >= 10.0 * mc["torque_jump_max"]
     assert mc["torque_rate_violations"] == 0 < md["torque_rate_violations"]
+
+
+@pytest.mark.parametrize("method", ["continuous", "discontinuous"])
+def test_planar3_singularity_avoided(planar3, method):
+    """z (manipulability) stays above `full` = 0.10 under every weighting (findings: z_min)."""
+    res, m = planar3[method, "dynamic"]
+    full = next(t for t in res.scenario.tasks if t.is_constraint).activation.full
+    assert m["levels"]["singularity"]["z_min"] > full
 
 
 def test_planar3_dynamic_weighting_strict_while_fully_active(planar3):
@@ -129,3 +140,32 @@ def test_slider_projected_torque_rate_obeys_eq17(n_max):
     # the step is one explicit Euler step: allow the change of the bound within it
     assert np.all(rate <= np.maximum(bound[:-1], bound[1:]) * 1.02 + 1e-9)
     assert m["levels"]["wall"]["time_active"] > 0  # the wall was reached
+
+
+@pytest.mark.parametrize("n_max, quoted", [(2.0, "2.00"), (5.0, "5.00"), (20.0, "19.98")])
+def test_slider_closed_loop_traces_fig3_slope(n_max, quoted):
+    """README (sweeps/slider_nmax.yaml): with the wall a pure projection lock (stiffness 0)
+    the mass traces N_des(z), steepest slope max |dN_des/dz| = N'_max, computed as the
+    sweep's fig3 does (unique z, resampled on 600 points, np.gradient)."""
+    res, _ = run("slider_wall", **{"tasks.wall.activation.n_max": n_max, "tasks.wall.stiffness": 0})
+    x, y = res.series.z[:, 0], 1.0 - res.series.gate[:, 0]
+    xu, idx = np.unique(x, return_index=True)
+    xs = np.linspace(xu[0], xu[-1], 600)
+    slope = np.abs(np.gradient(np.interp(xs, xu, y[idx]), xs)).max()
+    assert abs(slope - n_max) < 2e-3 * n_max
+    assert f"{slope:.2f}" == quoted
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    assert "max |dN_des/dz| = 2.00, 5.00, 19.98 for N'_max = 2, 5, 20" in readme
+
+
+def test_suite_expectations_hold_on_fresh_runs():
+    """The fast part of the shipped suite's expectations (slider x 3, planar4 sim 1: 4 runs)
+    on fresh runs; `nscli check` in .ci/run evaluates all of them on fresh runs."""
+    from nscli import check as chk
+
+    suite = chk.load_suite(Path(__file__).resolve().parent.parent / "scenarios" / "suite.yaml")
+    rep = chk.check(suite, only=["slider_wall/*", "planar4_sim1/continuous"])
+    assert len(rep.runs) == 4 and not rep.failed
+    exps = [(r.spec.key, e.expectation.metric, e.status) for r in rep.runs for e in r.expectations]
+    assert len(exps) >= 10
+    assert all(st == "ok" for *_, st in exps), [x for x in exps if x[2] != "ok"]
