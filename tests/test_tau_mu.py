@@ -26,6 +26,7 @@ import pytest
 import yaml
 
 from nscli import metrics
+from nscli.kernels import using
 from nscli.runner import simulate
 from nscli.scenario import load_scenario
 
@@ -171,8 +172,15 @@ def planar4():
     return simulate(sc)
 
 
-def test_planar4_tau_mu_matches_first_principles(planar4):
-    res = planar4
+@pytest.mark.parametrize("mode", ["compiled", "numpy"])
+def test_planar4_tau_mu_matches_first_principles(planar4, mode):
+    """Both kernel modes: the compiled kernel and the numpy reference (nscli.compensation)."""
+    if mode == "compiled":
+        res = planar4
+    else:
+        with using("numpy"):
+            res = simulate(load_scenario(SCEN / "planar4_sim1.yaml", {"sim.duration": 0.4}))
+    assert res.info["kernels"] == mode
     fid = res.scenario.robot.model.getFrameId("tcp")
     # TCP x, z (rows 0, 2); rotation about y (row 4: on a planar arm J_l^-1(e) keeps the y axis); joint 1
     ref, got, scale, err = compare(res, [("frame", fid, [0, 2]), ("frame", fid, [4]), ("joints", [0])])
