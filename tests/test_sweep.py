@@ -134,7 +134,7 @@ def test_dask_local_cluster_gives_the_local_pool_table(tmp_path):
     pool = pd.read_parquet(tmp_path / "pool" / "slider_wall" / "table.parquet")
     dask = pd.read_parquet(tmp_path / "dask" / "slider_wall" / "table.parquet")
     assert len(pool) == 4 and set(pool["status"]) == {"ok"}
-    pd.testing.assert_frame_equal(deterministic(pool), deterministic(dask))
+    pd.testing.assert_frame_equal(deterministic(pool), deterministic(dask), check_exact=True)  # README: identical
     assert {r["engine"] for r in records(tmp_path / "dask" / "slider_wall").values()} == {"dask"}
     assert {r["engine"] for r in records(tmp_path / "pool" / "slider_wall").values()} == {"pool"}
     assert (pool["levels.wall.z_max"] > 0).all() and "levels.wall.priority_leak_max" in pool
