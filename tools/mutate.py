@@ -214,6 +214,8 @@ def main() -> int:
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--json", type=Path, help="write the results as JSON here")
     ap.add_argument("--timeout", type=float, default=600.0, help="per mutant [s]")
+    ap.add_argument("--skip-unmutated", action="store_true",
+                    help="do not first run the selections on the unmutated tree (they must pass)")
     a = ap.parse_args()
     todo = MUTANTS if not a.only else [m for m in MUTANTS if m.name in a.only.split(",")]
     if a.list:
@@ -225,7 +227,7 @@ def main() -> int:
         tree = Path(tmp)
         copy_tree(tree, a.rev)
         # the unmutated tree must pass every selection used (else a "kill" means nothing)
-        used = sorted({m.selection for m in todo})
+        used = sorted({m.selection for m in todo}) if not a.skip_unmutated else []
         for sel in used:
             st, wall, failed = run_tests(tree, SELECTIONS[sel], a.timeout)
             print(f"# unmutated [{sel}]: {st} in {wall:.0f} s {failed}", file=sys.stderr, flush=True)
