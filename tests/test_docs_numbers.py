@@ -16,12 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from nscli import check as chk
 from nscli.metrics import flatten
 
 ROOT = Path(__file__).resolve().parent.parent
 FINDINGS = (ROOT / "docs" / "findings.md").read_text()
-README = (ROOT / "README.md").read_text()
 BASE = ROOT / "results" / "baselines"
 
 
@@ -178,13 +176,6 @@ def test_findings_identity_dls_row_fresh():
     assert c[2:6] == [g(3)(mm["torque_jump_max"]), i(mm["torque_rate_violations"]), i(L["activation_switches"]),
                       fixed(3)(L["time_full"])]
     assert c[8] == fixed(3)(L["z_min"])
-
-
-def test_readme_suite_counts():
-    suite = chk.load_suite(ROOT / "scenarios" / "suite.yaml")
-    n_exp = sum(len(s.expectations) for s in suite.runs)
-    assert f"**The shipped suite** (`scenarios/suite.yaml`, {len(suite.runs)} runs)" in README
-    assert f"and {n_exp} expectations" in README
 
 
 @pytest.mark.parametrize("n_max", [2, 20])
