@@ -102,7 +102,7 @@ class State:
     def h(self) -> np.ndarray:
         """Nonlinear effects C(q, q') q' + g(q) [Nm] (Pinocchio's nonLinearEffects, once per step)."""
         if self._h is None:
-            self._h = pin.nonLinearEffects(self.model, self.data, self.q, self.v).copy()
+            self._h = pin.nonLinearEffects(self.model, self.data, self.qp, self.v).copy()
         return self._h
 
     # --- kinematics -------------------------------------------------------------------

@@ -186,6 +186,8 @@ runs:
           torque_jump_max: {gt: 5.0}                     # [Nm] the classical projector jumps
           torque_rate_violations: {gt: 0}
       dls: {}
+      hqp: {}
+      weighted: {}
   # the same with exact witnesses (witness_band: 0): link7's closest point flips from one
   # end of its capsule to the other and the continuous method jumps (3.07 Nm, 2 violations)
   - scenario: panda_wall.yaml
@@ -209,6 +211,8 @@ runs:
         expect:
           torque_jump_max: {gt: 5.0}                     # [Nm] (104)
       dls: {}
+      hqp: {}
+      weighted: {}
 
   # a joint end stop (z = joint angle) against a TCP task pulling past it
   - scenario: panda_joint_limit.yaml

@@ -238,3 +238,15 @@ def test_hqp_tasks_rows_are_unit_consistent():
     row = task_row(Minv, J, F)
     assert isinstance(row, Row) and not row.inequality
     assert np.allclose(row.A @ (J.T @ F), row.b)
+
+
+def test_findings_table_is_generated():
+    """docs/findings.md holds exactly the table docs/peer_table.py makes from the baselines."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("peer_table", root / "docs" / "peer_table.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    doc = (root / "docs" / "findings.md").read_text()
+    assert mod.in_document(doc) == mod.table(), "regenerate: python docs/peer_table.py"

@@ -14,7 +14,8 @@ stack onto it and reports what the metrics need.
   tau_k = u_k - u_{k-1}. There is no activation a(z) (gate, act_min: recorded as nan,
   their metrics null); in its place ``metrics.method`` reports the active-set changes of
   each constraint (steps where its barrier starts or stops binding), the leak of each
-  constraint while it binds (the analogue of ``priority_leak_max_full``) and the QP effort.
+  constraint while it binds (not zero: an inequality level is strict one way only, the
+  lower levels may move z to its feasible side but never past the bound) and the QP effort.
 - ``coriolis_compensation`` (tau_mu) is added by the runner on top, as for every method.
 
 Scenario keys (``projector:``): ``qp_regularization`` rho (default 1e-9, relative to each
