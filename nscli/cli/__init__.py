@@ -2,7 +2,8 @@
 
 Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
 3 a run diverged;
-4 `check`: a metric regressed or an expectation is broken; 5 `check`: a run could not run.
+4 `check`: a metric regressed or an expectation is broken; 5 `check`: a run could not run;
+141 the output pipe was closed (`nscli ... | head -1`), quietly.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from .compare import compare_cmd
 from .listing import list_cmd
 from .plot import plot_cmd
 from .run import run_cmd
+from .streams import exit_on_broken_pipe
 from .sweep import sweep_cmd
 from .validate import validate_cmd
 from .view import view_cmd
@@ -34,6 +36,8 @@ class Group(click.Group):
             return super().invoke(ctx)
         except NscliError as exc:
             raise click.ClickException(str(exc)) from None
+        except BrokenPipeError:  # the reader went away (`nscli ... | head -1`): quietly, 141
+            exit_on_broken_pipe()
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name, cmd, rest = super().resolve_command(ctx, args)

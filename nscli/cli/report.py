@@ -41,10 +41,11 @@ def fmt(v: Any) -> str:
 
 
 def console() -> Console:
-    """Rich console; wide enough for the metric names when output is not a terminal."""
-    import sys
+    """Rich console of stdout: COLUMNS honoured, no wrapping off a terminal, quiet on a
+    closed pipe (:mod:`nscli.cli.streams`)."""
+    from . import streams
 
-    return Console(highlight=False, width=None if sys.stdout.isatty() else 140)
+    return streams.console()
 
 
 def run_table(doc: dict[str, Any]) -> Table:

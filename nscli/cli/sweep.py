@@ -12,12 +12,11 @@ from collections import Counter
 from pathlib import Path
 
 import click
-from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from .. import sweep as sw
 from ..projectors import METHODS
-from . import progress, report
+from . import progress, report, streams
 from .run import EXIT_DIVERGED
 
 
@@ -110,7 +109,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
         where = "in this process" if n == 1 else f"on {n} local worker processes"
 
     con = report.console()
-    err = Console(stderr=True, highlight=False)
+    err = streams.console(stderr=True)
     bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TextColumn("[green]{task.fields[ok]} ok[/] [yellow]{task.fields[diverged]} diverged[/] "
                               "[red]{task.fields[failed]} failed[/]"),
