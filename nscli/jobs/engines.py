@@ -135,23 +135,33 @@ class DaskEngine:
             futures = client.map(execute, list(jobs), key=list(by_key), pure=False)
             pending = dask_completed(futures, loop=client.loop)
             no_workers = _Idle(lambda: bool(client.nthreads()), self.worker_timeout)
+            done = 0
+
+            def stalled() -> EngineError:
+                return EngineError("--scheduler", self.address,
+                                   f"no Dask worker has been connected for {self.worker_timeout:g} s; "
+                                   f"{len(jobs) - done} run(s) not finished (start workers, or raise --worker-timeout)")
+
             while not pending.is_empty():
                 batch = pending.next_batch(block=False)
                 if not batch:
                     if no_workers.expired():
-                        left = sum(1 for f in futures if not f.done())
-                        raise EngineError("--scheduler", self.address,
-                                          f"no Dask worker has been connected for {self.worker_timeout:g} s; "
-                                          f"{left} run(s) not finished (start workers, or raise --worker-timeout)")
+                        raise stalled()
                     time.sleep(self.poll_s)
                     continue
                 for f in batch:
                     j = by_key[f.key]
-                    try:
-                        out: Outcome | Lost = f.result()
-                    except Exception as exc:  # noqa: BLE001 - KilledWorker, CancelledError, ...
-                        out = Lost(j.key, f"{type(exc).__name__}: {exc}")
+                    out: Outcome | Lost | None = None
+                    while out is None:  # a result held by a worker that left is computed again: wait, bounded
+                        try:
+                            out = f.result(timeout=max(self.poll_s, 0.5))
+                        except TimeoutError:
+                            if no_workers.expired():
+                                raise stalled() from None
+                        except Exception as exc:  # noqa: BLE001 - KilledWorker, CancelledError, ...
+                            out = Lost(j.key, f"{type(exc).__name__}: {exc}")
                     f.release()
+                    done += 1
                     yield j, out
         finally:
             try:
