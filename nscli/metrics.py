@@ -113,7 +113,8 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["priority_leak_max_transition"] = _max(s.leak_acc[trans, i])
             L["priority_leak_force_max"] = _max(s.leak_force[:, i])
             L["priority_leak_force_max_full"] = _max(s.leak_force[full, i])
-            L["time_fully_active"] = float(np.sum(full) * dt)
+            undefined = N and (np.isnan(s.act_min[:, i]).all() or np.isnan(s.gate[:, i]).all())
+            L["time_fully_active"] = None if undefined else float(np.sum(full) * dt)
         if lvl[i] > top_level or sc.schedule is not None:
             raw = np.linalg.norm(s.tau_raw[:, i], axis=1)
             proj = np.linalg.norm(s.tau_levels[:, i], axis=1)
@@ -121,16 +122,17 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["feasibility_ratio_min"] = _f(np.min(proj[good] / raw[good])) if np.any(good) else None
         if task.is_constraint:
             a = s.gate[:, i]
-            L["activation_switches"] = activation_switches(a)
-            L["time_active"] = float(np.sum(a > 0.0) * dt)
-            L["time_full"] = float(np.sum(a >= FULL) * dt)
+            gated = not (N and np.isnan(a).all())  # nan: the method defines no constraint activation
+            L["activation_switches"] = activation_switches(a) if gated else None
+            L["time_active"] = float(np.sum(a > 0.0) * dt) if gated else None
+            L["time_full"] = float(np.sum(a >= FULL) * dt) if gated else None
             L["z_max"] = _max(s.z[:, i])
             L["z_min"] = _f(np.min(s.z[:, i])) if N else None
             act = task.activation
             engaged = (s.z[:, i] - act.start) / act.width > 0.0
             L["contact_episodes"] = int(np.sum(engaged[1:] & ~engaged[:-1]) + (1 if N and engaged[0] else 0))
             L["time_in_contact_zone"] = float(np.sum(engaged) * dt)
-            if task.kind in ("collision", "self_collision"):
+            if task.reports_distance:
                 L["min_distance"] = _f(np.min(s.distance[:, i])) if N else None
                 L["penetration_max"] = max(0.0, -(L["min_distance"] or 0.0))
         else:
@@ -143,6 +145,8 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["energy_final"] = _f(S[-1]) if N else None
         levels[task.name] = L
     out["levels"] = levels
+    if res.info.get("method_metrics"):  # the method's own metrics (Resolver.summary)
+        out["method"] = res.info["method_metrics"]
     if sc.schedule is not None:
         out["events"] = _events(res, jump)
     return out
@@ -191,12 +195,27 @@ def _events(res: RunResult, jump: np.ndarray) -> list[dict[str, Any]]:
 
 
 def timing(res: RunResult) -> dict[str, Any]:
-    """Wall-clock numbers (machine dependent, excluded from bitwise comparisons)."""
+    """Wall-clock numbers (machine dependent, excluded from bitwise comparisons).
+
+    ``wall_time_s`` = ``setup_time_s`` (the plant's start, first calls, the level
+    energies after the loop) + ``loop_time_s`` (the steps: state read, controller,
+    PyBullet step). ``realtime_factor`` is dt over the median wall time of one step, so
+    neither the setup nor the first steps' warm-up count (runs of different lengths and
+    the methods of one ``compare`` compare fairly).
+    """
     ns = res.series.step_ns
     sim_t = len(res.series.t) * res.scenario.sim.dt
+    ph = getattr(res.series, "phase_ns", None)
+    step_wall = np.asarray(ph, dtype=np.int64).sum(axis=1) if ph is not None and len(ph) else np.zeros(0)
+    loop_s = float(step_wall.sum()) / 1e9
+    med = float(np.median(step_wall)) / 1e9 if step_wall.size else 0.0
     return {
         "step_time_us_median": _f(np.median(ns) / 1e3) if ns.size else None,
         "step_time_us_p99": _f(np.percentile(ns, 99) / 1e3) if ns.size else None,
+        "step_wall_us_median": _f(med * 1e6) if step_wall.size else None,
         "wall_time_s": res.wall_s,
-        "realtime_factor": _f(sim_t / res.wall_s) if res.wall_s > 0 else None,
+        "loop_time_s": _f(loop_s) if step_wall.size else None,
+        "setup_time_s": _f(max(res.wall_s - loop_s, 0.0)) if step_wall.size else None,
+        "realtime_factor": _f(res.scenario.sim.dt / med) if med > 0 else None,
+        "realtime_factor_overall": _f(sim_t / res.wall_s) if res.wall_s > 0 else None,
     }
