@@ -222,6 +222,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
 
     world = _world(rd, top, base)
     tasks = _tasks(rd, top, robot, proj.shape, world, mode)
+    _check_end_stops(rd, tasks, robot, q0)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
     levels = _levels(rd, top["tasks"])
@@ -454,6 +455,37 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
         rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
         out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref))
     return out
+
+
+def _check_end_stops(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:
+    """Refuse joint end stops that turn around (issue 14): a stop lies on the side of the
+    limit it guards, between the initial posture and that limit: an upper stop (start <
+    full) with q0 < full <= the upper limit, a lower stop (full < start) with the lower
+    limit <= full < q0 (a reversed band would start the run past full, the stop pushing
+    toward the limit). Distance bands are checked by their kind (full < start)."""
+    for i, task in enumerate(tasks):
+        if getattr(task, "kind", "") != "joint_limit":
+            continue
+        p = f"tasks[{i}].activation"
+        s, f = task.activation.start, task.activation.full
+        j = task.j
+        lo, hi, qj, jn = float(robot.lower[j]), float(robot.upper[j]), float(q0[j]), robot.joint_names[j]
+        if f > s:  # an upper end stop
+            if f > hi:
+                rd.fail(p, f"an upper end stop (start < full) must reach full by the upper limit of {jn} "
+                           f"({hi:g}), got full={f:g}")
+            if qj >= f:
+                rd.fail(p, f"an upper end stop (start < full) must lie between the initial posture of {jn} "
+                           f"(q0 = {qj:g}) and its upper limit, got start={s:g}, full={f:g} (the run would "
+                           "start past full); for a lower stop give full < start")
+        else:  # a lower end stop
+            if f < lo:
+                rd.fail(p, f"a lower end stop (full < start) must reach full by the lower limit of {jn} "
+                           f"({lo:g}), got full={f:g}")
+            if qj <= f:
+                rd.fail(p, f"a lower end stop (full < start) must lie between the lower limit of {jn} and its "
+                           f"initial posture (q0 = {qj:g}), got start={s:g}, full={f:g} (the run would start "
+                           "past full); for an upper stop give start < full")
 
 
 def _tasks(rd: Reader, top: dict, robot: RobotModel, shape: str, world: list[Obstacle], mode: str) -> list[Task]:
