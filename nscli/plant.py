@@ -14,6 +14,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -50,45 +51,100 @@ def _flush_c_stdout() -> None:
         pass
 
 
-def _links_without_inertial(urdf: Path) -> set[str]:
-    root = ET.parse(urdf).getroot()
+def _links_without_inertial(root: ET.Element) -> set[str]:
     return {ln.get("name", "") for ln in root.iter("link") if ln.find("inertial") is None}
 
 
-class Plant:
-    """One PyBullet client simulating a robot; joint order is the model's."""
+class _Clients:
+    """PyBullet DIRECT clients of this process, kept for the next plant (a connect costs
+    ~15 ms; ``resetSimulation`` on a kept one ~1 ms and leaves nothing of the last run)."""
 
-    def __init__(self, robot: RobotModel, dt: float, gravity, q0: np.ndarray) -> None:
+    def __init__(self) -> None:
+        self.free: list[int] = []
+
+    def acquire(self, p) -> int:
+        if self.free:
+            cid = self.free.pop()
+            if p.isConnected(physicsClientId=cid):
+                p.resetSimulation(physicsClientId=cid)
+                return cid
+        with _quiet_fd1():
+            return p.connect(p.DIRECT)
+
+    def release(self, p, cid: int) -> None:
+        if p.isConnected(physicsClientId=cid):
+            p.resetSimulation(physicsClientId=cid)  # drop the robot now, not at the next acquire
+            self.free.append(cid)
+
+
+_CLIENTS = _Clients()
+
+
+class PlantURDF(NamedTuple):
+    path: Path  # the file PyBullet loads
+    massless: frozenset[str]  # links without <inertial> (PyBullet would give them 1 kg)
+
+
+class _URDFs:
+    """The plant's URDF per robot, written once per process into a temporary folder."""
+
+    def __init__(self) -> None:
+        self.made: dict[tuple, PlantURDF] = {}
+        self._tmp: tempfile.TemporaryDirectory | None = None
+
+    def get(self, robot: RobotModel, geometry: bool) -> PlantURDF:
+        src = robot.spec.urdf
+        locked = tuple(sorted(robot.spec.locked_joints.items()))
+        key = (str(src), src.stat().st_mtime_ns, locked, geometry)
+        out = self.made.get(key)
+        if out is None:
+            if self._tmp is None:
+                self._tmp = tempfile.TemporaryDirectory(prefix="nscli-urdf-")
+            folder = Path(tempfile.mkdtemp(dir=self._tmp.name))
+            out = self.made[key] = plant_urdf(src, robot.spec.locked_joints, folder, geometry)
+        return out
+
+
+_URDF = _URDFs()
+
+
+class Plant:
+    """One PyBullet client simulating a robot; joint order is the model's.
+
+    ``geometry=False`` (every obstacle today is virtual): the URDF is loaded without its
+    ``<collision>`` and ``<visual>`` elements, which PyBullet would parse (meshes: 0.3-0.6
+    s for the Panda) and never use; ``True`` keeps them (for obstacles the plant touches).
+    Clients are reused within the process (:class:`_Clients`), the stripped URDF is written
+    once per robot.
+    """
+
+    def __init__(self, robot: RobotModel, dt: float, gravity, q0: np.ndarray, geometry: bool = False) -> None:
         with _quiet_fd1():
             import pybullet as p
 
-            self.cid = p.connect(p.DIRECT)
         self.p = p
-        cid = self.cid
+        self.cid = cid = _CLIENTS.acquire(p)
         p.setGravity(*[float(x) for x in gravity], physicsClientId=cid)
         p.setTimeStep(float(dt), physicsClientId=cid)
         p.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=cid)
-        urdf = robot.spec.urdf
-        self._tmp = None
-        if robot.spec.locked_joints or "package://" in urdf.read_text():
-            self._tmp = tempfile.TemporaryDirectory(prefix="nscli-urdf-")
-            urdf = _plant_urdf(urdf, robot.spec.locked_joints, Path(self._tmp.name))
+        urdf = _URDF.get(robot, geometry)
         with _quiet_fd1():
-            self.body = p.loadURDF(str(urdf), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+            self.body = p.loadURDF(str(urdf.path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                                   physicsClientId=cid)
         nj = p.getNumJoints(self.body, physicsClientId=cid)
         by_name = {}
-        massless = _links_without_inertial(urdf)
+        movable = []
         for j in range(nj):
             info = p.getJointInfo(self.body, j, physicsClientId=cid)
             by_name[info[1].decode()] = j
-            link = info[12].decode()
+            if info[2] != p.JOINT_FIXED:
+                movable.append(j)
             p.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=cid)
             p.changeDynamics(self.body, j, maxJointVelocity=1e4, physicsClientId=cid)
-            if link in massless:
+            if info[12].decode() in urdf.massless:
                 p.changeDynamics(self.body, j, mass=0.0, localInertiaDiagonal=[0.0, 0.0, 0.0], physicsClientId=cid)
         p.changeDynamics(self.body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
         self.idx = [by_name[n] for n in robot.joint_names]
-        movable = [j for j in range(nj) if p.getJointInfo(self.body, j, physicsClientId=cid)[2] != p.JOINT_FIXED]
         # free every motor (pybullet's default velocity motors would act as brakes)
         p.setJointMotorControlArray(self.body, movable, p.VELOCITY_CONTROL, forces=[0.0] * len(movable), physicsClientId=cid)
         for j, qj in zip(self.idx, q0):
@@ -106,13 +162,12 @@ class Plant:
         p.stepSimulation(physicsClientId=self.cid)
 
     def close(self) -> None:
-        try:
-            self.p.disconnect(physicsClientId=self.cid)
-        except Exception:
-            pass
-        if self._tmp is not None:
-            self._tmp.cleanup()
-            self._tmp = None
+        if self.cid is not None:
+            try:
+                _CLIENTS.release(self.p, self.cid)
+            except Exception:
+                pass
+            self.cid = None
 
     def __enter__(self) -> Plant:
         return self
@@ -121,12 +176,32 @@ class Plant:
         self.close()
 
 
-def _plant_urdf(urdf: Path, locked: dict[str, float], folder: Path) -> Path:
-    """A copy of ``urdf`` with locked joints made fixed at their value and
+def plant_urdf(urdf: Path, locked: dict[str, float], folder: Path, geometry: bool = False) -> PlantURDF:
+    """A copy of ``urdf`` in ``folder`` for PyBullet: locked joints made fixed at their
+    value; without ``geometry`` no ``<collision>``/``<visual>`` elements, with it their
     ``package://`` URIs made absolute (a copied URDF cannot resolve them otherwise)."""
+    root = ET.parse(urdf).getroot()
+    if not geometry:
+        for link in root.iter("link"):
+            for tag in ("collision", "visual"):
+                for el in link.findall(tag):
+                    link.remove(el)
+    massless = frozenset(_links_without_inertial(root))
+    if locked:
+        _fix_locked(root, locked)
+    text = ET.tostring(root, encoding="unicode")
+    if "package://" in text:
+        share = erd_share_dir()
+        text = text.replace("package://example-robot-data/", str(share) + "/")
+    out = folder / urdf.name
+    out.write_text(text)
+    return PlantURDF(out, massless)
+
+
+def _fix_locked(root: ET.Element, locked: dict[str, float]) -> None:
+    """Locked joints of ``root`` made fixed joints at their value (origin times the joint motion)."""
     import pinocchio as pin
 
-    root = ET.parse(urdf).getroot()
     for j in root.iter("joint"):
         name = j.get("name")
         if name not in locked or j.get("type") == "fixed":
@@ -152,10 +227,3 @@ def _plant_urdf(urdf: Path, locked: dict[str, float], folder: Path) -> Path:
         for tag in ("axis", "limit", "dynamics", "mimic", "calibration", "safety_controller"):
             for el in j.findall(tag):
                 j.remove(el)
-    text = ET.tostring(root, encoding="unicode")
-    if "package://" in text:
-        share = erd_share_dir()
-        text = text.replace("package://example-robot-data/", str(share) + "/")
-    out = folder / urdf.name
-    out.write_text(text)
-    return out

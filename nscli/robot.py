@@ -14,6 +14,7 @@ frames (aliases such as ``tcp``) and the default posture::
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -27,8 +28,10 @@ from .errors import RobotError, ScenarioError, did_you_mean
 ROBOT_DIR_ENV = "NSCLI_ROBOTS"
 
 
+@functools.lru_cache(maxsize=1)
 def erd_share_dir() -> Path:
-    """The ``example-robot-data`` share folder of the installed distribution."""
+    """The ``example-robot-data`` share folder of the installed distribution (looked up
+    once per process: listing the distribution's files takes ~40 ms)."""
     try:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError as exc:
@@ -229,6 +232,27 @@ class RobotModel:
         return aliases + rest
 
 
+
+
+_MODELS: dict[tuple, RobotModel] = {}
+
+
+def robot_model(spec: RobotSpec) -> RobotModel:
+    """``RobotModel(spec)``, built once per process per description (Pinocchio's URDF and
+    geometry parsing is ~50 ms for the Panda) and rebuilt when one of its files changed.
+    Nothing downstream modifies a RobotModel (each run's State copies the model)."""
+    key = (repr(spec), *(_mtime(f) for f in (spec.file, spec.urdf, spec.srdf)))
+    rm = _MODELS.get(key)
+    if rm is None:
+        rm = _MODELS[key] = RobotModel(spec)
+    return rm
+
+
+def _mtime(path: Path | None) -> int | None:
+    try:
+        return path.stat().st_mtime_ns if path is not None else None
+    except OSError:
+        return None
 
 
 def _package_root() -> Path:

@@ -22,7 +22,7 @@ from . import geometry
 from .activation import Activation
 from .errors import NscliError, ScenarioError, did_you_mean
 from .projectors import METHODS, Continuous, DampedLeastSquares, Discontinuous, Projector
-from .robot import RobotModel, available_robots, load_robot_spec, spec_from_urdf
+from .robot import RobotModel, available_robots, load_robot_spec, robot_model, spec_from_urdf
 from .schedule import Event, Schedule, ScheduleError
 from .tasks import KINDS, CartesianTask, Collision, JointLimit, JointTask, Manipulability, SelfCollision, Task
 from .tasks.base import Compliance
@@ -458,12 +458,12 @@ def _robot(rd: _Reader, top: dict, base: Path | None) -> RobotModel:
             urdf = (base or Path.cwd()) / str(rnode["urdf"])
             if not urdf.is_file():
                 rd.fail("robot.urdf", f"file not found: {rnode['urdf']}")
-            return RobotModel(spec_from_urdf(urdf))
+            return robot_model(spec_from_urdf(urdf))
         name = rd.string(rnode, "name", "robot")
         robots = available_robots(base)
         if name not in robots:
             rd.fail("robot.name", f"{name!r} is not a known robot; {did_you_mean(name, sorted(robots))}")
-        return RobotModel(load_robot_spec(robots[name]))
+        return robot_model(load_robot_spec(robots[name]))
     except ScenarioError:
         raise
     except NscliError as exc:

@@ -7,27 +7,62 @@ Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
 
 from .. import __version__
 from ..errors import NscliError
-from .bench import bench_cmd
-from .check import check_cmd
-from .compare import compare_cmd
-from .listing import list_cmd
-from .plot import plot_cmd
-from .run import run_cmd
-from .sweep import sweep_cmd
-from .validate import validate_cmd
-from .view import view_cmd
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}
 
+#: command -> (module of nscli.cli, attribute, the first paragraph of its help). A command's
+#: module (and the simulation stack it pulls in: Pinocchio, numba, PyBullet, pandas, ...) is
+#: imported only when that command runs, so ``nscli --help`` and ``--version`` stay light;
+#: tests/test_cli.py checks that the help here is the command's own.
+COMMANDS = {
+    "bench": ("bench", "bench_cmd", "Time the nscli control step against the floor loop (PyBullet step + state read + "
+                                    "Pinocchio terms + gravity PD), interleaved in one process."),
+    "check": ("check", "check_cmd", "Run a SUITE of scenarios x methods and compare their metrics with stored baselines."),
+    "compare": ("compare", "compare_cmd", "Run SCENARIO under each method and print the metrics side by side."),
+    "list": ("listing", "list_cmd", "List robots (with joints and frames), scenarios, projector methods or task kinds."),
+    "plot": ("plot", "plot_cmd", "Write paper-style figures (PNG and SVG) of RUN_DIR folders written by `nscli run`."),
+    "run": ("run", "run_cmd", "Simulate SCENARIO files and write metrics.json + timeseries.parquet."),
+    "sweep": ("sweep", "sweep_cmd", "Run every combination of --grid values x methods x seeds over SCENARIO files."),
+    "validate": ("validate", "validate_cmd", "Check SCENARIO files: keys, values, robot, frames, joints. "
+                                             "Nothing is simulated."),
+    "view": ("view", "view_cmd", "Open the rerun recording of RUN_DIR (or FILE, .rrd or .mcap) in the rerun viewer."),
+}
+
 
 class Group(click.Group):
-    """Turns library errors into one-paragraph messages (exit 1), never a traceback."""
+    """Turns library errors into one-paragraph messages (exit 1), never a traceback;
+    imports a command's module when the command is used (:data:`COMMANDS`)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(self.commands) | set(COMMANDS))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in self.commands and name in COMMANDS:
+            module, attr, _ = COMMANDS[name]
+            self.add_command(getattr(importlib.import_module(f"{__name__}.{module}"), attr), name)
+        return self.commands.get(name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """click's listing, from :data:`COMMANDS` for the commands not imported yet."""
+        names = self.list_commands(ctx)
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            cmd = self.commands.get(name)
+            if cmd is not None:
+                if not cmd.hidden:
+                    rows.append((name, cmd.get_short_help_str(limit)))
+            else:
+                rows.append((name, click.utils.make_default_short_help(COMMANDS[name][2], limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -71,12 +106,6 @@ def main() -> None:
       nscli compare scenarios/planar3_singularity.yaml
     """
 
-
-for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd, plot_cmd, view_cmd):
-    main.add_command(cmd)
-main.add_command(sweep_cmd)
-main.add_command(check_cmd)
-main.add_command(bench_cmd)
 
 
 def entry() -> None:  # pragma: no cover - console script

@@ -1,0 +1,72 @@
+"""Per-process reuse (PyBullet clients, the plant URDF, robot models) changes no number.
+
+A run on a reused client (reset with ``resetSimulation``), with the cached stripped URDF
+and the cached RobotModel, must give bitwise the same time series and metrics as a run
+in a process state where nothing was cached yet, also after a run of another robot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from nscli import metrics, plant, robot
+from nscli.runner import simulate
+from nscli.scenario import load_scenario
+
+from scenario_runs import SCEN
+
+TIMERS = {"step_ns", "phase_ns"}  # wall times, the only fields allowed to differ
+
+
+def _fresh_process_state() -> None:
+    """Forget every cached client, plant URDF and robot model (as in a new process)."""
+    import pybullet as p
+
+    for cid in plant._CLIENTS.free:
+        p.disconnect(physicsClientId=cid)
+    plant._CLIENTS.free.clear()
+    plant._URDF.made.clear()
+    robot._MODELS.clear()
+
+
+def _run(name: str):
+    res = simulate(load_scenario(SCEN / f"{name}.yaml", {"sim.duration": 0.4}))
+    return res, metrics.compute(res)
+
+
+def _assert_same(a, b) -> None:
+    (ra, ma), (rb, mb) = a, b
+    for f in ra.series.__dataclass_fields__:
+        if f not in TIMERS:
+            np.testing.assert_array_equal(getattr(ra.series, f), getattr(rb.series, f), err_msg=f, strict=True)
+    assert ma == mb
+
+
+@pytest.mark.parametrize("name", ["panda_table", "panda_joint_limit", "planar4_sim1"])
+def test_reused_plant_is_bitwise_fresh(name):
+    _fresh_process_state()
+    fresh = _run(name)
+    assert plant._CLIENTS.free, "the client was not kept for reuse"
+    _assert_same(fresh, _run(name))  # same robot, reused client, URDF and model
+    _run("slider_wall")  # another robot on the same client in between
+    _assert_same(fresh, _run(name))
+
+
+def test_plant_urdf_has_no_geometry(tmp_path):
+    """The plant's URDF keeps joints and inertias, drops <collision>/<visual> (virtual obstacles need none)."""
+    import xml.etree.ElementTree as ET
+
+    rm = load_scenario(SCEN / "panda_table.yaml").robot
+    out = plant.plant_urdf(rm.spec.urdf, rm.spec.locked_joints, tmp_path)
+    src, got = ET.parse(rm.spec.urdf).getroot(), ET.parse(out.path).getroot()
+    assert src.find("link/collision") is not None and got.find("link/collision") is None
+    assert got.find("link/visual") is None
+    assert len(got.findall("link/inertial")) == len(src.findall("link/inertial"))
+    locked = set(rm.spec.locked_joints)
+    assert {j.get("name") for j in got.iter("joint") if j.get("type") != "fixed"} == \
+        {j.get("name") for j in src.iter("joint") if j.get("type") != "fixed"} - locked
+    (tmp_path / "g").mkdir()
+    kept = plant.plant_urdf(rm.spec.urdf, rm.spec.locked_joints, tmp_path / "g", geometry=True)
+    assert ET.parse(kept.path).getroot().find("link/collision") is not None
+    assert "package://" not in kept.path.read_text()
