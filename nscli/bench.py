@@ -35,6 +35,8 @@ class BenchResult(NamedTuple):
     full_p90_us: float
     phases_us: dict[str, float]  # median per phase [us]
     reference_us: float = float("nan")  # median of the same step with NSCLI_KERNELS=numpy (--reference)
+    floor_p99_us: float = float("nan")
+    full_p99_us: float = float("nan")
 
     @property
     def ratio(self) -> float:
@@ -48,7 +50,8 @@ class BenchResult(NamedTuple):
         return {
             "scenario": self.scenario, "robot": self.robot, "dof": self.dof, "levels": self.levels,
             "steps": self.steps, "floor_us": self.floor_us, "floor_p90_us": self.floor_p90_us,
-            "full_us": self.full_us, "full_p90_us": self.full_p90_us, "ratio": self.ratio,
+            "full_us": self.full_us, "full_p90_us": self.full_p90_us, "floor_p99_us": self.floor_p99_us,
+            "full_p99_us": self.full_p99_us, "ratio": self.ratio,
             "realtime_factor": (dt * 1e6) / self.full_us, "floor_realtime_factor": (dt * 1e6) / self.floor_us,
             "phases_us": self.phases_us,
             **({} if np.isnan(self.reference_us) else
@@ -105,6 +108,7 @@ def bench(sc: Scenario, rounds: int = 3, reference: Scenario | None = None) -> B
         float(np.median(f)), float(np.percentile(f, 90)), float(np.median(u)), float(np.percentile(u, 90)),
         {p: float(np.median(P[:, i])) for i, p in enumerate(PHASES)},
         float(np.median(np.concatenate(ref))) / 1e3 if ref else float("nan"),
+        float(np.percentile(f, 99)), float(np.percentile(u, 99)),
     )
 
 

@@ -198,5 +198,7 @@ def timing(res: RunResult) -> dict[str, Any]:
         "step_time_us_median": _f(np.median(ns) / 1e3) if ns.size else None,
         "step_time_us_p99": _f(np.percentile(ns, 99) / 1e3) if ns.size else None,
         "wall_time_s": res.wall_s,
+        "setup_s": res.setup_s,
+        "first_step_us": _f(res.series.phase_ns[0].sum() / 1e3) if ns.size else None,
         "realtime_factor": _f(sim_t / res.wall_s) if res.wall_s > 0 else None,
     }

@@ -74,6 +74,7 @@ class RunResult:
     diverged_at: float | None = None
     diverged_reason: str | None = None
     wall_s: float = 0.0
+    setup_s: float = 0.0  # from the call of simulate to the first step (controller, plant)
     post_ns: int = 0  # after the loop: the level energies of all steps (recording, amortized by nscli bench)
     info: dict = field(default_factory=dict)
 
@@ -151,6 +152,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     n, r = sc.robot.nv, len(sc.tasks)
     N = sc.sim.steps
     dt = sc.sim.dt
+    wall0 = time.perf_counter()
     ser = _alloc(N, n, r)
     ctl = Controller(sc)
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp)
@@ -170,13 +172,13 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
         (_diverged_compiled, step_kernels.saturate, step_kernels.all_finite, step_kernels.sum_levels)
         if ctl.compiled else (_diverged, _saturate, _all_finite, _sum_levels))
     applied = np.zeros(n)
-    wall0 = time.perf_counter()
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
         k = 0
         tasks = sc.tasks
         is_dist = [t.kind in DISTANCE_KINDS for t in tasks]
         ph = ser.phase_ns
         every = max(1, N // 100)
+        result.setup_s = time.perf_counter() - wall0
         for k in range(N):
             t = k * dt
             if progress is not None and k % every == 0:

@@ -28,8 +28,14 @@ DEFAULT = ["scenarios/planar4_sim1.yaml", "scenarios/panda_table.yaml"]
               help="Instead of scenarios: us/step vs 1..5 levels on planar3, panda and baxter (synthetic stacks).")
 @click.option("--reference", is_flag=True,
               help="Also time the numpy reference step (NSCLI_KERNELS=numpy) in the same rounds: the kernels' speed-up.")
+@click.option("--sweep", "sweep", is_flag=True,
+              help="Instead: time `nscli sweep SCENARIO --grid GRID --methods continuous --workers W` end to end "
+                   "(default: the 10-run panda_table sweep, 1 s each), with each run's split.")
+@click.option("--grid", default=None, metavar="KEY=RANGE", help="--sweep: the swept key [default: "
+              "tasks.table_avoidance.stiffness=1000:3000:10].")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="--sweep: worker processes.")
 def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, as_json: bool, scaling: bool,
-              reference: bool) -> None:
+              reference: bool, sweep: bool, grid: str | None, workers: int) -> None:
     """Time the nscli control step against the floor loop (PyBullet step + state read +
     Pinocchio terms + gravity PD), interleaved in one process.
 
@@ -43,7 +49,11 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
       nscli bench scenarios/baxter_hands.yaml --json
       nscli bench --scaling
       nscli bench scenarios/panda_table.yaml --reference
+      nscli bench --sweep
     """
+    if sweep:
+        _sweep(scenarios, grid, duration, workers, as_json)
+        return
     if scaling:
         results = {r.scenario: r.as_dict(1e-3) for r in run_scaling(duration or 0.5, rounds, reference=reference)}
     else:
@@ -60,14 +70,16 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
         return
     con = report.console()
     t = Table(title=f"nscli bench ({rounds} interleaved rounds; us per step, medians)", title_justify="left")
-    cols = ["scenario", "dof", "levels", "floor", "floor p90", "full", "full p90", "full/floor", "realtime"]
+    cols = ["scenario", "dof", "levels", "floor", "floor p90", "floor p99", "full", "full p90", "full p99", "full/floor",
+            "realtime"]
     if reference:
         cols += ["numpy", "speed-up"]
     for col in cols:
         t.add_column(col, justify="right" if col != "scenario" else "left")
     for name, r in results.items():
         row = [name, str(r["dof"]), str(r["levels"]), f"{r['floor_us']:.1f}", f"{r['floor_p90_us']:.1f}",
-               f"{r['full_us']:.1f}", f"{r['full_p90_us']:.1f}", f"{r['ratio']:.2f}", f"{r['realtime_factor']:.2f}"]
+               f"{r['floor_p99_us']:.1f}", f"{r['full_us']:.1f}", f"{r['full_p90_us']:.1f}", f"{r['full_p99_us']:.1f}",
+               f"{r['ratio']:.2f}", f"{r['realtime_factor']:.2f}"]
         if reference:
             row += [f"{r['reference_us']:.1f}", f"{r['speedup']:.1f}"]
         t.add_row(*row)
@@ -80,3 +92,25 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
     for name, r in results.items():
         p.add_row(name, *[f"{r['phases_us'][ph]:.1f}" for ph in phases])
     con.print(p)
+
+
+def _sweep(scenarios: tuple[Path, ...], grid: str | None, duration: float | None, workers: int, as_json: bool) -> None:
+    from ..bench_sweep import GRID, SCENARIO, SPLIT, bench_sweep
+
+    if len(scenarios) > 1:
+        raise click.UsageError("--sweep takes one scenario")
+    res = bench_sweep(scenarios[0] if scenarios else Path(SCENARIO), grid or GRID, duration or 1.0, workers)
+    if as_json:
+        click.echo(json.dumps(res, indent=2))
+        return
+    con = report.console()
+    t = Table(title=f"{res['command']}: {res['wall_s']:.2f} s end to end ({len(res['runs'])} runs; "
+                    f"sum of the runs {res['run_time_sum_s']:.2f} s)", title_justify="left")
+    for col in ("run", "worker", "wall [s]", "load+serialize", "setup", "first step", "steps", "wall / (N x step)"):
+        t.add_column(col, justify="left" if col in ("run", "worker") else "right")
+    for r in res["runs"]:
+        t.add_row(r["run_id"][-12:] + (" (first)" if r["first_of_worker"] else ""), r["worker"].split(":")[-1],
+                  f"{r['wall_s']:.3f}", *[f"{r[k]:.3f}" for k in SPLIT], f"{r['overhead']:.2f}")
+    m = res["median"]
+    t.add_row("median", "", f"{m['wall_s']:.3f}", *[f"{m[k]:.3f}" for k in SPLIT], f"{m['overhead']:.2f}")
+    con.print(t)
