@@ -70,3 +70,33 @@ def test_plant_urdf_has_no_geometry(tmp_path):
     kept = plant.plant_urdf(rm.spec.urdf, rm.spec.locked_joints, tmp_path / "g", geometry=True)
     assert ET.parse(kept.path).getroot().find("link/collision") is not None
     assert "package://" not in kept.path.read_text()
+
+
+def test_warm_up_loads_the_kernels_and_changes_no_number():
+    """After nscli.warmup.load_kernels (in a fresh process) runs of the shipped scenarios
+    need no kernel signature that is not loaded yet (no numba cache load or compile left
+    for their first step), and their metrics are those of a process without warm-up."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, sys\nfrom numba.core.registry import CPUDispatcher\nimport nscli.kernels as K\n"
+            "from nscli import warmup, metrics\nfrom nscli.runner import simulate\n"
+            "from nscli.scenario import load_scenario\n"
+            "def sigs():\n    return {(n, k): len(d.signatures) for n, m in list(sys.modules.items()) "
+            "if n.startswith('nscli.') for k, d in vars(m).items() if isinstance(d, CPUDispatcher)}\n"
+            "if sys.argv[1] == 'warm':\n    warmup.load_kernels()\n"
+            "before = sigs()\nout = {}\n"
+            "for f in sys.argv[2:]:\n    r = simulate(load_scenario(f, {'sim.duration': 0.05}))\n"
+            "    out[f] = metrics.compute(r)\n"
+            "after = sigs()\n"
+            "new = sorted('.'.join(k) for k, v in after.items() if v > before.get(k, 0))\n"
+            "print(json.dumps({'new': new, 'm': out}))")
+    files = [str(SCEN / f"{n}.yaml") for n in ("planar4_sim1", "panda_table", "planar3_singularity")]
+    got = {}
+    for mode in ("cold", "warm"):
+        p = subprocess.run([sys.executable, "-c", code, mode, *files], capture_output=True, text=True, check=True)
+        got[mode] = json.loads(p.stdout.strip().splitlines()[-1])
+    assert got["cold"]["new"], "the check sees no kernel load at all"
+    assert got["warm"]["new"] == [], got["warm"]["new"]
+    assert got["warm"]["m"] == got["cold"]["m"]

@@ -32,7 +32,7 @@ import time
 from collections.abc import Sequence
 
 #: run once per worker process before its first job ("module:function", no arguments)
-WARM_UP: list[str] = ["nscli.jobs.worker:import_simulation"]
+WARM_UP: list[str] = ["nscli.jobs.worker:import_simulation", "nscli.warmup:load_kernels"]
 _done: set[str] = set()
 _lock = threading.Lock()
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
