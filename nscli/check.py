@@ -181,6 +181,8 @@ TIMING: dict[str, Tolerance] = {
     "step_time_us_median": _tol("lower", 0.5, 0.0, ignore=True),
     "step_time_us_p99": _tol("lower", 0.5, 0.0, ignore=True),
     "wall_time_s": _tol("lower", 0.5, 0.0, ignore=True),
+    "setup_s": _tol("lower", 0.5, 0.0, ignore=True),
+    "first_step_us": _tol("lower", 0.5, 0.0, ignore=True),
     "realtime_factor": _tol("higher", 0.5, 0.0, ignore=True),
 }
 UNKNOWN = _tol("either", PHYSICS_REL, 1e-12)

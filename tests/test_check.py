@@ -101,8 +101,9 @@ def test_every_metric_has_a_direction():
     keys = set(re.findall(r'(?:out|L)\["(\w+)"\]', src)) | set(re.findall(r'"(\w+)":', src))
     unknown = keys - set(chk.DIRECTIONS) - set(chk.TIMING) - {"diverged_at", "diverged_reason", "levels", "events"}
     assert not unknown, f"add to nscli.check.DIRECTIONS: {sorted(unknown)}"
-    fake = SimpleNamespace(series=SimpleNamespace(step_ns=np.array([1000, 2000]), t=np.zeros(2)),
-                           scenario=SimpleNamespace(sim=SimpleNamespace(dt=0.001)), wall_s=1.0)
+    fake = SimpleNamespace(series=SimpleNamespace(step_ns=np.array([1000, 2000]), t=np.zeros(2),
+                                                  phase_ns=np.ones((2, 8), dtype=np.int64)),
+                           scenario=SimpleNamespace(sim=SimpleNamespace(dt=0.001)), wall_s=1.0, setup_s=0.1)
     assert set(metrics.timing(fake)) == set(chk.TIMING)
 
 
