@@ -4,14 +4,15 @@ The sweep runs as ``nscli sweep`` in a process of its own (what a user waits for
 start-up and imports, the worker pool, the runs, writing each run, the table and the
 figures), into a temporary folder that is removed afterwards. Each run's split is read
 back from what the sweep recorded: ``run.json`` ``wall_s`` (the worker's time for the
-run) and ``metrics.json`` ``timing`` (the simulation's ``wall_time_s``, ``setup_s``,
+run) and ``metrics.json`` ``timing`` (the simulation's ``wall_time_s``, ``setup_time_s``,
 ``first_step_us``, ``step_time_us_median``):
 
 - load + serialize: worker time - simulation (scenario parsing and overrides; metrics
   and parquet bytes);
-- setup: simulate until the first step (controller, plant);
-- first step: its wall time (on a fresh worker: loading the compiled kernels);
-- steps: the rest of the simulation (the other steps and the level energies after them).
+- setup: the simulation outside its steps (controller and plant before them, the level
+  energies after them);
+- first step: its wall time (without a warm-up: loading the compiled kernels);
+- steps: the other steps.
 
 ``overhead`` = a run's wall_s / (steps x step_time_us_median), the issue's measure of how
 much of a run is not the controller's own step (the full step with the plant is ~1.7x).
@@ -67,7 +68,7 @@ def _split(run_dir: Path) -> dict[str, Any]:
     rec = json.loads((run_dir / "run.json").read_text())
     doc = json.loads((run_dir / "metrics.json").read_text())
     tim, steps = doc["timing"], int(doc["metrics"]["steps"])
-    sim, setup, first = tim["wall_time_s"], tim["setup_s"], (tim["first_step_us"] or 0.0) / 1e6
+    sim, setup, first = tim["wall_time_s"], tim["setup_time_s"], (tim["first_step_us"] or 0.0) / 1e6
     return {
         "run_id": rec["run_id"], "worker": rec.get("worker", ""), "finished": rec.get("finished", ""),
         "wall_s": rec["wall_s"], "load_serialize_s": rec["wall_s"] - sim, "setup_s": setup, "first_step_s": first,

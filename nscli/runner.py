@@ -74,7 +74,6 @@ class RunResult:
     diverged_at: float | None = None
     diverged_reason: str | None = None
     wall_s: float = 0.0
-    setup_s: float = 0.0  # from the call of simulate to the first step (controller, plant)
     post_ns: int = 0  # after the loop: the level energies of all steps (recording, amortized by nscli bench)
     info: dict = field(default_factory=dict)
 
@@ -178,7 +177,6 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
         is_dist = [t.kind in DISTANCE_KINDS for t in tasks]
         ph = ser.phase_ns
         every = max(1, N // 100)
-        result.setup_s = time.perf_counter() - wall0
         for k in range(N):
             t = k * dt
             if progress is not None and k % every == 0:

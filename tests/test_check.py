@@ -103,7 +103,7 @@ def test_every_metric_has_a_direction():
     assert not unknown, f"add to nscli.check.DIRECTIONS: {sorted(unknown)}"
     fake = SimpleNamespace(series=SimpleNamespace(step_ns=np.array([1000, 2000]), t=np.zeros(2),
                                                   phase_ns=np.ones((2, 8), dtype=np.int64)),
-                           scenario=SimpleNamespace(sim=SimpleNamespace(dt=0.001)), wall_s=1.0, setup_s=0.1)
+                           scenario=SimpleNamespace(sim=SimpleNamespace(dt=0.001)), wall_s=1.0)
     assert set(metrics.timing(fake)) == set(chk.TIMING)
 
 

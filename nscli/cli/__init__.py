@@ -28,6 +28,8 @@ COMMANDS = {
     "compare": ("compare", "compare_cmd", "Run SCENARIO under each method and print the metrics side by side."),
     "list": ("listing", "list_cmd", "List robots (with joints and frames), scenarios, projector methods or task kinds."),
     "plot": ("plot", "plot_cmd", "Write paper-style figures (PNG and SVG) of RUN_DIR folders written by `nscli run`."),
+    "report": ("report_page", "report_cmd", "Write one self-contained HTML page (no network needed) from "
+                                            "RESULTS_DIR... ."),
     "run": ("run", "run_cmd", "Simulate SCENARIO files and write metrics.json + timeseries.parquet."),
     "sweep": ("sweep", "sweep_cmd", "Run every combination of --grid values x methods x seeds over SCENARIO files."),
     "validate": ("validate", "validate_cmd", "Check SCENARIO files: keys, values, robot, frames, joints. "
