@@ -29,7 +29,7 @@ from .plant import Plant
 from .scenario import Scenario
 from .state import State
 
-FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu)
+FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu; Controller.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
 DISTANCE_KINDS = ("collision", "self_collision")
@@ -102,19 +102,28 @@ class Controller:
         self.comp = sc.controller.coriolis_compensation
         self.compiled = kernels.compiled()
         if self.comp:
-            g = sc.sim.gravity
-            self.state_p = State(sc.robot, g)
-            self.state_m = State(sc.robot, g)
+            self.state_p = self.state_m = None  # States at q +- h u, built if fd_configurations
+            #: tau_mu's outer configurations by kinematics at q +- h u (the former way) instead of
+            #: first order from C and the tasks' jacobian_rate: for kinds without one, and tests
+            self.fd_configurations = not all(hasattr(sc.tasks[i], "jacobian_rate") for i in self.regular)
             n = sc.robot.nv
             dims = [sc.tasks[i].dim for i in self.regular]
             self._off = compiled_compensation.offsets(dims)
             self._M3 = np.zeros((3, n, n))
             self._J3 = np.zeros((3, sum(dims), n))
+            self._Jd = np.zeros((sum(dims), n))
 
     def tau_mu(self, state: State, evals: list | None = None) -> np.ndarray:
         """tau_mu of 2013 eq. (22); the decompositions at q and q +- h q'/|q'| in one stacked call.
 
-        ``evals`` (this step's task evaluations) saves recomputing the Jacobians at q.
+        The two outer configurations are first-order: M +- s M' and J_i +- s J_i' with
+        s = h / |q'|, M' = C + C^T (Pinocchio's C, M' - 2C skew) and J_i' the tasks'
+        ``jacobian_rate`` (analytic where Pinocchio has it), so no kinematics run at
+        other configurations; the kernel's central difference of the decomposition is then
+        its derivative along q' (``fd_configurations`` keeps the former difference of
+        M(q +- h u), J(q +- h u), the check of this one, and serves task kinds without a
+        ``jacobian_rate``). ``evals`` (this step's task evaluations) saves recomputing the
+        Jacobians at q.
         Raises LinAlgError where a level is singular (2013 assumes full-rank levels; the
         compiled kernel where its pivot is at rounding level, see
         :mod:`nscli.kernels.compensation`).
@@ -123,24 +132,48 @@ class Controller:
         speed = math.sqrt(v.dot(v))
         if speed == 0.0:
             return np.zeros(state.n)
-        u = v / speed
-        sp, sm = self.state_p, self.state_m
-        sp.update(state.t, state.q + FD_STEP * u, v, kinematics_only=True)
-        sm.update(state.t, state.q - FD_STEP * u, v, kinematics_only=True)
         tasks = self.sc.tasks
         # M and the level Jacobians at q, q+, q-, stacked (the kernel reads them as they are)
         M3, J3, off = self._M3, self._J3, self._off
-        M3[0], M3[1], M3[2] = state.M, sp.M, sm.M
+        M3[0] = state.M
         for j, i in enumerate(self.regular):
-            a, b = off[j], off[j + 1]
-            J3[0, a:b] = tasks[i].jacobian(state) if evals is None else evals[i].J  # type: ignore[attr-defined]
-            J3[1, a:b] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
-            J3[2, a:b] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
+            J3[0, off[j]:off[j + 1]] = tasks[i].jacobian(state) if evals is None else evals[i].J  # type: ignore[attr-defined]
+        if self.compiled and not self.fd_configurations:  # the first-order configurations in the kernel
+            Jd = self._Jd
+            for j, i in enumerate(self.regular):
+                Jd[off[j]:off[j + 1]] = tasks[i].jacobian_rate(state)  # type: ignore[attr-defined]
+            return compiled_compensation.tau_mu_first_order(state.M, state.C, J3[0], Jd, off, v, FD_STEP)
+        if self.fd_configurations:
+            self._configurations_fd(state, v / speed)
+        else:
+            s = FD_STEP / speed
+            Md = state.C + state.C.T
+            np.add(state.M, s * Md, out=M3[1])
+            np.subtract(state.M, s * Md, out=M3[2])
+            for j, i in enumerate(self.regular):
+                a, b = off[j], off[j + 1]
+                Jd = s * tasks[i].jacobian_rate(state)  # type: ignore[attr-defined]
+                np.add(J3[0, a:b], Jd, out=J3[1, a:b])
+                np.subtract(J3[0, a:b], Jd, out=J3[2, a:b])
         if self.compiled:
             return compiled_compensation.tau_mu_stacked(M3, J3, off, state.C, v, FD_STEP)
         dec = compensation.decompose(M3, [J3[:, off[j]:off[j + 1]] for j in range(len(self.regular))])
         return compensation.tau_mu(compensation.split(dec, 0), compensation.split(dec, 1), compensation.split(dec, 2),
                                    FD_STEP, state.M, state.C, state.v)
+
+    def _configurations_fd(self, state: State, u: np.ndarray) -> None:
+        """M3[1:], J3[1:] at q +- h u from kinematics there (two extra passes)."""
+        if self.state_p is None:
+            g = self.sc.sim.gravity
+            self.state_p, self.state_m = State(self.sc.robot, g), State(self.sc.robot, g)
+        sp, sm = self.state_p, self.state_m
+        sp.update(state.t, state.q + FD_STEP * u, state.v, kinematics_only=True)
+        sm.update(state.t, state.q - FD_STEP * u, state.v, kinematics_only=True)
+        self._M3[1], self._M3[2] = sp.M, sm.M
+        tasks, off = self.sc.tasks, self._off
+        for j, i in enumerate(self.regular):
+            self._J3[1, off[j]:off[j + 1]] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
+            self._J3[2, off[j]:off[j + 1]] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
 
 
 def simulate(sc: Scenario, progress=None) -> RunResult:

@@ -49,6 +49,9 @@ class State:
         self.q = np.zeros(self.n)
         self.v = np.zeros(self.n)
         self._jac: dict[int, np.ndarray] = {}
+        self._jac_rate: dict[int, np.ndarray] = {}
+        self._data_rate = None  # Data of computeJointJacobiansTimeVariation (frame_jacobian_rate)
+        self._rate_ready = False
         self._full_M: bool | None = None
         self._compiled = kernels.compiled()
 
@@ -65,6 +68,8 @@ class State:
             self._full_M = bool(np.array_equal(M, M.T))
         self.M = M if self._full_M else np.triu(M) + np.triu(M, 1).T
         self._jac.clear()
+        self._jac_rate.clear()
+        self._rate_ready = False
         if kinematics_only:
             return
         self.g = pin.computeGeneralizedGravity(m, d, q).copy()
@@ -86,6 +91,22 @@ class State:
             J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
             self._jac[fid] = J
         return J
+
+    def frame_jacobian_rate(self, fid: int) -> np.ndarray:
+        """dJ/dt (along q', at this q) of :meth:`frame_jacobian`, 6 x n, cached per step:
+        Pinocchio's analytic ``getFrameJacobianTimeVariation`` after one
+        ``computeJointJacobiansTimeVariation`` per step, in a Data of its own (so the
+        placements and Jacobians the step has read stay untouched)."""
+        Jd = self._jac_rate.get(fid)
+        if Jd is None:
+            if not self._rate_ready:
+                if self._data_rate is None:
+                    self._data_rate = self.model.createData()
+                pin.computeJointJacobiansTimeVariation(self.model, self._data_rate, self.q, self.v)
+                self._rate_ready = True
+            Jd = pin.getFrameJacobianTimeVariation(self.model, self._data_rate, fid, LWA)
+            self._jac_rate[fid] = Jd
+        return Jd
 
     def frame_position(self, fid: int) -> np.ndarray:
         return self.data.oMf[fid].translation

@@ -314,6 +314,35 @@ def tau_mu_kernel(M3, J3, off, C, v, h):
     return tau, OK, 0
 
 
+@njit
+def tau_mu_first_order_kernel(M, C, J, Jd, off, v, h):
+    """:func:`tau_mu_kernel` with the outer configurations first-order in time: M3 = [M,
+    M + s M', M - s M'] with M' = C + C^T, J3 = [J, J + s J', J - s J'], s = h / |q'|
+    (the same difference quotient as M(q +- h u), J(q +- h u), without kinematics there)."""
+    n = M.shape[0]
+    m = J.shape[0]
+    speed = 0.0
+    for i in range(n):
+        speed += v[i] * v[i]
+    speed = np.sqrt(speed)
+    s = h / speed if speed > 0.0 else 0.0
+    M3 = np.empty((3, n, n))
+    J3 = np.empty((3, m, n))
+    for i in range(n):
+        for j in range(n):
+            d = s * (C[i, j] + C[j, i])
+            M3[0, i, j] = M[i, j]
+            M3[1, i, j] = M[i, j] + d
+            M3[2, i, j] = M[i, j] - d
+    for i in range(m):
+        for j in range(n):
+            d = s * Jd[i, j]
+            J3[0, i, j] = J[i, j]
+            J3[1, i, j] = J[i, j] + d
+            J3[2, i, j] = J[i, j] - d
+    return tau_mu_kernel(M3, J3, off, C, v, h)
+
+
 _OFFSETS: dict[tuple[int, ...], np.ndarray] = {}
 _CONFIG = ("q", "q + h u", "q - h u")
 
@@ -350,4 +379,16 @@ def tau_mu_stacked(M3: np.ndarray, J3: np.ndarray, off: np.ndarray, C: np.ndarra
     return tau
 
 
-__all__ = ["M_SINGULAR", "OK", "SINGULAR_TOL", "offsets", "tau_mu", "tau_mu_kernel", "tau_mu_stacked"]
+def tau_mu_first_order(M: np.ndarray, C: np.ndarray, J: np.ndarray, Jd: np.ndarray, off: np.ndarray,
+                       v: np.ndarray, h: float) -> np.ndarray:
+    """tau_mu from M, C and the stacked level Jacobians J and their rates Jd at q
+    (:func:`tau_mu_first_order_kernel`); raises like :func:`tau_mu_stacked`."""
+    tau, status, cfg = tau_mu_first_order_kernel(M, C, J, Jd, off, v, float(h))
+    if status != OK:
+        what = "M is not positive definite" if status == M_SINGULAR else f"level {status + 1} is singular"
+        raise np.linalg.LinAlgError(f"tau_mu: {what} at {_CONFIG[cfg]}")
+    return tau
+
+
+__all__ = ["M_SINGULAR", "OK", "SINGULAR_TOL", "offsets", "tau_mu", "tau_mu_first_order", "tau_mu_first_order_kernel",
+           "tau_mu_kernel", "tau_mu_stacked"]

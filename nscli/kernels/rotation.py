@@ -272,3 +272,70 @@ def cartesian_eval(R, p, J6, v, ref_x, ref_v, Rd, h, lin, ang, K, D, J, F, err):
         F[i] = -ke - D[i] * xd[i]
         V += err[i] * ke
     return 0.5 * V, 0
+
+
+@njit
+def _rotate(phi0, phi1, phi2, R, out):
+    """out = exp3(phi) R (Rodrigues; for |phi| < 1e-3 its series to the 4th order)."""
+    th2 = phi0 * phi0 + phi1 * phi1 + phi2 * phi2
+    if th2 < 1e-6:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = np.sqrt(th2)
+        a, b = np.sin(th) / th, (1.0 - np.cos(th)) / th2
+    P = np.array(((0.0, -phi2, phi1), (phi2, 0.0, -phi0), (-phi1, phi0, 0.0)))
+    X = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            X[i, j] = (1.0 if i == j else 0.0) + a * P[i, j] + b * (P[i, 0] * P[0, j] + P[i, 1] * P[1, j] + P[i, 2] * P[2, j])
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = X[i, 0] * R[0, j] + X[i, 1] * R[1, j] + X[i, 2] * R[2, j]
+
+
+@njit
+def cartesian_jacobian_rate(R, J6, J6d, v, ref_x, Rd, lin, ang, h, Jd):
+    """Jd (m, n) = dJ/dt along v of :func:`cartesian_jacobian` (reference held): rows ``lin``
+    of J6d exactly; rows ``ang`` by the central difference of cartesian_jacobian over
+    s = h / |v| along R -> exp3(+-s w) R (w = J6[3:] v), J6 -> J6 +- s J6d. Returns False and
+    leaves Jd untouched if Rd is stale (as cartesian_jacobian)."""
+    n = J6.shape[1]
+    nl = lin.shape[0]
+    for i in range(nl):
+        for c in range(n):
+            Jd[i, c] = J6d[lin[i], c]
+    if ang.shape[0] == 0:
+        return True
+    if _stale(ref_x, nl, Rd):
+        return False
+    speed = 0.0
+    for c in range(n):
+        speed += v[c] * v[c]
+    speed = np.sqrt(speed)
+    if speed == 0.0:
+        for i in range(nl, Jd.shape[0]):
+            for c in range(n):
+                Jd[i, c] = 0.0
+        return True
+    s = h / speed
+    w = np.zeros(3)
+    for k in range(3):
+        t = 0.0
+        for c in range(n):
+            t += J6[3 + k, c] * v[c]
+        w[k] = t
+    m = nl + ang.shape[0]
+    Rs, E, A = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    J6s = np.empty(J6.shape)
+    Jp, Jm = np.empty((m, n)), np.empty((m, n))
+    for sign in (1.0, -1.0):
+        _rotate(sign * s * w[0], sign * s * w[1], sign * s * w[2], R, Rs)
+        for i in range(6):
+            for c in range(n):
+                J6s[i, c] = J6[i, c] + sign * s * J6d[i, c]
+        _orientation(Rs, Rd[1:4], E, A)
+        _rows(J6s, A, lin, ang, Jp if sign > 0 else Jm)
+    for i in range(nl, m):
+        for c in range(n):
+            Jd[i, c] = (Jp[i, c] - Jm[i, c]) / (2.0 * s)
+    return True

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..kernels.rotation import cartesian_eval, cartesian_jacobian
+from ..kernels.rotation import cartesian_eval, cartesian_jacobian, cartesian_jacobian_rate
 from ..state import State
 from .base import Compliance, TaskEval
 
@@ -105,6 +105,50 @@ class CartesianTask(Compliance):
             return J
         Ainv = self._orientation(state, self.reference(state.t)[0])[2] if self.has_rot else None
         return self._jacobian(state, Ainv)
+
+    def jacobian_rate(self, state: State, h: float = 1e-6) -> np.ndarray:
+        """dJ/dt along q' with the reference held at t (what tau_mu, 2013 eq. (22), needs),
+        without kinematics at other configurations. Position rows: Pinocchio's analytic
+        frame Jacobian time variation J6'. Orientation rows J_e = J_l^-1(e) J_omega: a
+        central difference of this task's own Jacobian along the motion of (R, J6) over
+        s = h / |q'| (R -> exp3(+-s omega) R with omega = J_omega q', J6 -> J6 +- s J6'),
+        the rotation |omega| s ~ h rad as in a step h along q'/|q'|."""
+        J6d = state.frame_jacobian_rate(self.frame_id)
+        if not self.has_rot:
+            return J6d[self.rows]
+        if self._compiled:  # the same in one call (nscli.kernels.rotation.cartesian_jacobian_rate)
+            J6, R = state.frame_jacobian(self.frame_id), self._frame(state)[0]
+            ref_x = self.reference(state.t)[0]
+            out = np.empty((self.dim, J6.shape[1]))
+            if not cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, self._rdbuf, self.lin, self.ang, h, out):
+                self._convert(ref_x, None)
+                cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, self._rdbuf, self.lin, self.ang, h, out)
+            return out
+        speed = float(np.sqrt(state.v.dot(state.v)))
+        if speed == 0.0:
+            return np.zeros((self.dim, J6d.shape[1]))
+        s = h / speed
+        J6 = state.frame_jacobian(self.frame_id)
+        R = state.frame_rotation(self.frame_id)
+        ref_x = self.reference(state.t)[0]
+        w = J6[3:] @ state.v
+        Jp = self._jacobian_at(pin.exp3(s * w) @ R, J6 + s * J6d, ref_x)
+        Jm = self._jacobian_at(pin.exp3(-s * w) @ R, J6 - s * J6d, ref_x)
+        out = (Jp - Jm) / (2.0 * s)
+        nl = len(self.lin)
+        out[:nl] = J6d[self.lin]
+        return out
+
+    def _jacobian_at(self, R: np.ndarray, J6: np.ndarray, ref_x: np.ndarray) -> np.ndarray:
+        """The task Jacobian for a frame rotation R and LWA frame Jacobian J6 (both modes)."""
+        if self._compiled:
+            J = np.empty((self.dim, J6.shape[1]))
+            if not cartesian_jacobian(R, J6, ref_x, self._rdbuf, self.lin, self.ang, J):
+                self._convert(ref_x, None)
+                cartesian_jacobian(R, J6, ref_x, self._rdbuf, self.lin, self.ang, J)
+            return J
+        Ainv = pin.Jlog3((R @ self._rd_of(ref_x).T).T)
+        return np.vstack([J6[self.lin], (Ainv @ J6[3:])[self.ang]])
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)

@@ -19,9 +19,14 @@ class JointTask(Compliance):
         self.idx = np.asarray(idx, dtype=int)
         self.J = np.zeros((len(idx), n))
         self.J[np.arange(len(idx)), self.idx] = 1.0
+        self._rate = np.zeros_like(self.J)
 
     def jacobian(self, state: State) -> np.ndarray:
         return self.J
+
+    def jacobian_rate(self, state: State) -> np.ndarray:
+        """dJ/dt: zero (J is constant)."""
+        return self._rate
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
