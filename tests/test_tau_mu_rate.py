@@ -53,7 +53,7 @@ def test_first_order_tau_mu_matches_kinematics_at_q_plus_minus_h(name, mode):
         sc = _scenario(name)
         ctl = Controller(sc)
         assert not ctl.fd_configurations  # every regular kind has a jacobian_rate
-        st = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=True)
+        st = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=True, kernels=sc.kernels)
         for q, v in _states(sc):
             st.update(0.3, q, v)
             ctl.fd_configurations = False
@@ -74,7 +74,7 @@ def test_first_order_tau_mu_compiled_vs_numpy():
         with using(mode):
             sc = _scenario("panda")
             ctl = Controller(sc)
-            st = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=True)
+            st = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=True, kernels=sc.kernels)
             out[mode] = []
             for q, v in _states(sc):
                 st.update(0.3, q, v)
@@ -97,7 +97,7 @@ def test_jacobian_rate_is_the_derivative_along_qdot(mode):
                           "<panda_rate2>")
         tasks = list(sc.tasks) + list(extra.tasks)
         g = np.array(sc.sim.gravity)
-        st, sp, sm = State(sc.robot, g), State(sc.robot, g), State(sc.robot, g)
+        st, sp, sm = (State(sc.robot, g, kernels=sc.kernels) for _ in range(3))
         for q, v in _states(sc, 6):
             st.update(0.3, q, v)
             sp.update(0.3, q + h * v, v)

@@ -26,7 +26,8 @@ COMMANDS = {
                                     "Pinocchio terms + gravity PD), interleaved in one process."),
     "check": ("check", "check_cmd", "Run a SUITE of scenarios x methods and compare their metrics with stored baselines."),
     "compare": ("compare", "compare_cmd", "Run SCENARIO under each method and print the metrics side by side."),
-    "list": ("listing", "list_cmd", "List robots (with joints and frames), scenarios, projector methods or task kinds."),
+    "list": ("listing", "list_cmd", "List robots (with joints and frames), scenarios, methods or task kinds "
+                                   "(plugins included)."),
     "plot": ("plot", "plot_cmd", "Write paper-style figures (PNG and SVG) of RUN_DIR folders written by `nscli run`."),
     "report": ("report_page", "report_cmd", "Write one self-contained HTML page (no network needed) from "
                                             "RESULTS_DIR... ."),
