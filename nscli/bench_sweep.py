@@ -32,7 +32,7 @@ import numpy as np
 
 from .errors import NscliError
 
-SCENARIO = "scenarios/panda_table.yaml"
+SCENARIO = "panda_table"  # a name: ./scenarios/ or shipped
 GRID = "tasks.table_avoidance.stiffness=1000:3000:10"
 SPLIT = ("load_serialize_s", "setup_s", "first_step_s", "steps_s")
 

@@ -26,6 +26,7 @@ COMMANDS = {
                                     "Pinocchio terms + gravity PD), interleaved in one process."),
     "check": ("check", "check_cmd", "Run a SUITE of scenarios x methods and compare their metrics with stored baselines."),
     "compare": ("compare", "compare_cmd", "Run SCENARIO under each method and print the metrics side by side."),
+    "init": ("init", "init_cmd", "Start your own scenarios or suite from the shipped ones."),
     "list": ("listing", "list_cmd", "List robots (with joints and frames), scenarios, methods or task kinds "
                                    "(plugins included)."),
     "plot": ("plot", "plot_cmd", "Write paper-style figures (PNG and SVG) of RUN_DIR folders written by `nscli run`."),
