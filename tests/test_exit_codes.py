@@ -42,7 +42,7 @@ def files(tmp_path_factory):
 
 
 def test_help_of_every_command():
-    names = set(main.commands)
+    names = set(main.list_commands(None))  # the commands are imported when used (nscli.cli.COMMANDS)
     assert {"run", "compare", "validate", "list", "plot", "view", "check", "sweep", "bench"} <= names
     for cmd in sorted(names) + [None]:
         r = invoke(*([cmd] if cmd else []), "--help")
