@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError, did_you_mean
-from .trajectory import Reference
+from .trajectory import Reference, parse_trajectory
 
 MISSING = object()
 
@@ -104,28 +104,14 @@ class Reader:
             self.fail(join(path, key), f"must be a non-empty string, got {v!r}")
         return v
 
-    def reference(self, node: dict, path: str, dim: int, what: str) -> Reference:
-        """``target`` (constant) or ``trajectory`` ({kind, waypoints: [{t, value}]}) of ``dim`` values."""
+    def reference(self, node: dict, path: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:
+        """``target`` (constant) or ``trajectory`` of ``dim`` values (its kinds:
+        :func:`nscli.trajectory.parse_trajectory`); rpy_at: index of an rpy triple in them."""
         if ("target" in node) == ("trajectory" in node):
             self.fail(path, "give exactly one of `target` (constant) or `trajectory`")
         if "target" in node:
             return Reference.constant(self.vector(node, "target", path, dim, what=what))
-        p = f"{path}.trajectory"
-        tr = self.mapping(node["trajectory"], p, {"kind", "waypoints"})
-        kind = self.choice(tr, "kind", p, ["linear", "min_jerk"], "min_jerk")
-        wps = self.get(tr, "waypoints", p)
-        if not isinstance(wps, list) or len(wps) < 2:
-            self.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")
-        times, values = [], []
-        for k, wp in enumerate(wps):
-            wpath = f"{p}.waypoints[{k}]"
-            self.mapping(wp, wpath, {"t", "value"})
-            t = self.number(wp, "t", wpath, nonneg=True)
-            if times and t <= times[-1]:
-                self.fail(f"{wpath}.t", f"times must increase strictly ({t} after {times[-1]})")
-            times.append(t)
-            values.append(self.vector(wp, "value", wpath, dim, what=what))
-        return Reference(kind, tuple(times), np.array(values))
+        return parse_trajectory(self, node["trajectory"], f"{path}.trajectory", dim, what, rpy_at)
 
 
 __all__ = ["MISSING", "Reader", "join"]

@@ -58,7 +58,7 @@ def not_ok(task, state) -> int:
     """How many pairs the kernel hands to python-fcl at this state."""
     P, B = task._plan, state.task_data(task).plan  # the static tables, this State's buffers
     W, Ob = B.placements(state), B.obstacle_rows(state.t)
-    return int((~kd.pair_hits(W, Ob, P.ei, P.ef, P.pairs)[4]).sum())
+    return int((~kd.pair_hits(W, Ob, P.ei, P.ef, P.pairs, task.delta)[5]).sum())
 
 
 @pytest.fixture(scope="module")

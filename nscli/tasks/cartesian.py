@@ -94,7 +94,7 @@ class CartesianTask(Compliance):
         parts = [f"{npos} position value(s) for {[a for a in POSITION_AXES if a in axes]} [m]"] if npos else []
         parts += ["roll, pitch, yaw [rad]"] if ref_dim > npos else []
         what = " (" + " + ".join(parts) + ")"
-        ref = rd.reference(node, path, ref_dim, what)
+        ref = rd.reference(node, path, ref_dim, what, npos if ref_dim > npos else None)
         K = rd.gains(node, "stiffness", path, len(rows), what=f" (one per axis {axes})")
         D = rd.gains(node, "damping", path, len(rows), what=f" (one per axis {axes})")
         return cls(ctx.name, cls.kind, robot.frame_id(frame), rows, K, D, ref, kernels=ctx.kernels)
