@@ -129,7 +129,7 @@ class State:
             if not self._rate_ready:
                 if self._data_rate is None:
                     self._data_rate = self.model.createData()
-                pin.computeJointJacobiansTimeVariation(self.model, self._data_rate, self.q, self.v)
+                pin.computeJointJacobiansTimeVariation(self.model, self._data_rate, self.qp, self.v)
                 self._rate_ready = True
             Jd = pin.getFrameJacobianTimeVariation(self.model, self._data_rate, fid, LWA)
             self._jac_rate[fid] = Jd
