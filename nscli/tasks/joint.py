@@ -29,6 +29,7 @@ class JointTask(Compliance):
         self.idx = np.asarray(idx, dtype=int)
         self.J = np.zeros((len(idx), n))
         self.J[np.arange(len(idx)), self.idx] = 1.0
+        self._rate = np.zeros_like(self.J)
 
     @classmethod
     def from_node(cls, node: dict, ctx: Context) -> JointTask:
@@ -54,6 +55,10 @@ class JointTask(Compliance):
 
     def drift(self, state: State) -> np.ndarray:
         return np.zeros(self.dim)  # J is constant
+
+    def jacobian_rate(self, state: State) -> np.ndarray:
+        """dJ/dt: zero (J is constant)."""
+        return self._rate
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
