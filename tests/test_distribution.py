@@ -80,7 +80,10 @@ def test_every_data_file_of_the_shipped_folders_is_in_the_wheel_globs():
 
 
 def _shipped(rel: str, globs: list[str]) -> bool:
-    return any(fnmatch.fnmatch(rel, g) or (g.startswith("**/") and fnmatch.fnmatch(rel, g[3:])) for g in globs)
+    """As setuptools' recursive globs: ``**`` matches zero or more folders."""
+    def alts(g: str) -> list[str]:
+        return [g, g[3:]] if g.startswith("**/") else [g, g.replace("/**/", "/")] if "/**/" in g else [g]
+    return any(fnmatch.fnmatch(rel, a) for g in globs for a in alts(g))
 
 
 # --------------------------------------------------------------------------- lookups
@@ -147,6 +150,7 @@ def test_init_copies_the_suite_and_check_runs_it_here(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     r = invoke("init")
     assert r.exit_code == 0, r.output
+    n_files = sum(1 for p in tmp_path.rglob("*") if p.is_file())
     suite = tmp_path / "scenarios" / "suite.yaml"
     assert suite.read_bytes() == _data.suite_file().read_bytes()
     copied = sorted(p.relative_to(tmp_path / "results" / "baselines") for p in (tmp_path / "results").rglob("*.json"))
@@ -156,7 +160,7 @@ def test_init_copies_the_suite_and_check_runs_it_here(tmp_path, monkeypatch):
     rep = json.loads((tmp_path / "r.json").read_text())
     assert Path(rep["suite"]) == Path("scenarios/suite.yaml") and rep["counts"]["ok"] > 20
     assert (tmp_path / "results" / "constraints.txt").read_bytes() == _data.constraints_file().read_bytes()
-    assert invoke("init").output.startswith("42 file(s) already there and identical")
+    assert invoke("init").output.startswith(f"{n_files} file(s) already there and identical")
 
 
 def test_init_refuses_to_overwrite_and_writes_nothing(tmp_path):

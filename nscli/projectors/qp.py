@@ -50,7 +50,9 @@ tends to the exact lexicographic minimum-norm solution as rho -> 0; the level to
 tau_k = u_k - u_{k-1}, so the higher levels' accelerations are unchanged by the lower
 levels up to the solver tolerance (tested). When the unconstrained cascade already
 satisfies every inequality and bound it is the solution, computed in closed form; the QPs
-are solved (proxsuite, dense, warm-started from the previous step) only otherwise.
+are solved only otherwise, each in the null space of the higher levels' equalities (see
+:meth:`HQP._qp_cascade`), by DAQP (dual active set, exact at its optimum; the default) or
+proxsuite (``qp_solver: proxsuite``; measured less accurate on these problems).
 
 :func:`weighted` solves one QP: sum_i w_i ||A_i u - b_i||^2 + rho ||u||^2_{M^-1}, the
 constraints as hard inequalities (no slack), the bounds.
@@ -67,8 +69,7 @@ if TYPE_CHECKING:
     from ..tasks.base import TaskEval
     from .base import Problem
 
-#: proxsuite's absolute tolerance (primal and dual residual); the leak of a strict level
-#: under ``hqp`` is at this level (tested)
+#: proxsuite's absolute tolerance (primal and dual residual), when it is the solver
 EPS_ABS = 1e-8
 #: an inequality row is counted as active when its slack is below this (relative to its scale)
 ACTIVE_TOL = 1e-7
