@@ -97,10 +97,13 @@ runs:
           tau_mu_max: {gt: 10.0}
           tau_mu_power_max: {lt: 1.0e-6}
       hqp:
-        expect:
+        tolerances: &peer_tau_mu                   # tau_mu's power is round-off; at the speeds the
+          tau_mu_power_max: {abs: 1.0e-4}          # peers reach it is 1e-6..2e-5 W and moves with
+        expect:                                    # the arithmetic (numpy kernels: 1.8e-6 -> 3.4e-6)
           levels.tcp.priority_leak_max: {lt: 1.0e-9}       # strict by construction (5e-12)
           levels.rotation.priority_leak_max: {lt: 1.0e-9}
       weighted:
+        tolerances: *peer_tau_mu
         expect:
           levels.tcp.priority_leak_max: {gt: 1.0}          # soft priorities leak (11 m/s^2)
 
@@ -123,10 +126,12 @@ runs:
           tau_mu_max: {gt: 10.0}
           tau_mu_power_max: {lt: 1.0e-6}
       hqp:
+        tolerances: *peer_tau_mu
         expect:
           levels.tcp.priority_leak_max: {lt: 1.0e-9}
           levels.rotation.priority_leak_max: {lt: 1.0e-9}
       weighted:
+        tolerances: *peer_tau_mu
         expect:
           levels.tcp.priority_leak_max: {gt: 1.0}          # (8.7 m/s^2)
 
@@ -211,8 +216,16 @@ runs:
         expect:
           torque_jump_max: {gt: 5.0}                     # [Nm] (104)
       dls: {}
-      hqp: {}
-      weighted: {}
+      hqp: &arm4c_unstable
+        # finding (docs/findings.md): the posture level, decoupled exactly in the one direction
+        # the TCP leaves it, runs unstable at 1 kHz; the oscillation's details depend on rounding
+        # (numpy kernels: feasibility_ratio_min 0.077 -> 0.022), its existence does not
+        tolerances:
+          "*": {rel: 1.0, abs: 1.0}
+        expect:
+          torque_rate_violations: {gt: 1000}             # (4796)
+          torque_jump_max: {gt: 50.0}                    # [Nm] (187)
+      weighted: *arm4c_unstable                          # (4480, 200 Nm)
 
   # a joint end stop (z = joint angle) against a TCP task pulling past it
   - scenario: panda_joint_limit.yaml
