@@ -22,9 +22,17 @@ through eq. (20): ``N'_max = tau_rate_max / |z_rate * tau_sec|``.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 SHAPES = ("cubic", "linear")
+#: the narrowest transition interval, relative to max(1, |z| at its ends): narrower ones
+#: cannot be resolved in floating point (the slope would overflow or divide by zero)
+MIN_REL_WIDTH = 1e-9
+
+
+class ActivationError(ValueError):
+    """Parameters that give no usable transition interval (the loader adds file and key path)."""
 
 
 class Activation(NamedTuple):
@@ -86,15 +94,26 @@ def interval_from_n_max(n_max: float, shape: str = "cubic") -> float:
 
 def n_max_from_budget(tau_rate_max: float, z_rate_max: float, tau_sec_max: float) -> float:
     """N'_max from a projected-torque-rate budget, 2012 eq. (20)."""
-    return tau_rate_max / abs(z_rate_max * tau_sec_max)
+    n = tau_rate_max / abs(z_rate_max * tau_sec_max)
+    if not (math.isfinite(n) and n > 0):
+        raise ActivationError(f"the budget gives N'_max = torque_rate_max / (z_rate_max tau_sec_max) = {n:g}, "
+                              "which is not a positive finite slope")
+    return n
 
 
 def from_n_max(
     *, start: float | None = None, full: float | None = None, n_max: float, increasing: bool, shape: str = "cubic"
 ) -> Activation:
     """Build an :class:`Activation` from one end of the interval and ``N'_max``."""
+    if not (math.isfinite(n_max) and n_max > 0):
+        raise ActivationError(f"N'_max = {n_max:g} must be a positive finite slope")
     width = interval_from_n_max(n_max, shape) * (1.0 if increasing else -1.0)
+    end = start if start is not None else full
+    assert end is not None
+    if not math.isfinite(width) or abs(width) < MIN_REL_WIDTH * max(1.0, abs(end)):
+        widest = slope_factor(shape) / (MIN_REL_WIDTH * max(1.0, abs(end)))
+        raise ActivationError(f"N'_max = {n_max:g} makes the transition interval {abs(width):.3g} wide, too narrow "
+                              f"to resolve next to {end:g}; N'_max must be at most {widest:.3g} here")
     if start is not None:
         return Activation(start, start + width, shape)
-    assert full is not None
-    return Activation(full - width, full, shape)
+    return Activation(end - width, end, shape)

@@ -34,10 +34,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from . import __version__
-from .errors import NscliError, did_you_mean
+from .errors import NscliError, did_you_mean, short
+from .loading import peek_yaml, read_yaml
 from .metrics import flatten
 
 SUITE_SCHEMA = 1
@@ -298,10 +297,7 @@ class Suite:
 
 def is_suite_file(path: str | Path) -> bool:
     """Whether ``path`` is a YAML mapping with a top-level ``suite`` key."""
-    try:
-        raw = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError):
-        return False
+    raw = peek_yaml(path)
     return isinstance(raw, dict) and "suite" in raw
 
 
@@ -317,16 +313,7 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
 
     path = Path(path)
     f = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SuiteError(f, "", f"cannot read the suite file: {exc.strerror or exc}") from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise SuiteError(f, "", f"not valid YAML: {where}{getattr(exc, 'problem', exc)}") from exc
+    raw = read_yaml(path, SuiteError, "suite file")
     top = _mapping(f, raw, "", SUITE_KEYS)
     if "suite" not in top:
         raise SuiteError(f, "suite", "is required (the suite schema version, 1); is this a scenario file?")
@@ -414,7 +401,7 @@ def _layer(f: str, node: Any, path: str) -> Layer:
         for k in ("rel", "abs"):
             v = spec.get(k)
             if k in spec and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
-                raise SuiteError(f, f"{p}.{k}", f"must be a number >= 0, got {v!r}")
+                raise SuiteError(f, f"{p}.{k}", f"must be a number >= 0, got {short(v)}")
         if "direction" in spec and spec["direction"] not in ("lower", "higher", "either"):
             raise SuiteError(f, f"{p}.direction", f"{spec['direction']!r}: choose lower, higher or either")
         if "ignore" in spec and not isinstance(spec["ignore"], bool):
@@ -438,7 +425,12 @@ def _expectations(f: str, node: Any, path: str, sc: Any) -> tuple[Expectation, .
             raise SuiteError(f, p, f"give at least one of {', '.join(OPS)}")
         for op, value in claim.items():
             if op in ("lt", "le", "gt", "ge") and (isinstance(value, bool) or not isinstance(value, (int, float))):
-                raise SuiteError(f, f"{p}.{op}", f"must be a number, got {value!r}")
+                raise SuiteError(f, f"{p}.{op}", f"must be a number, got {short(value)}")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise SuiteError(f, f"{p}.{op}", f"must be a finite number, got {value!r} (a claim against "
+                                 "nan or infinity never means anything)")
+            if not (value is None or isinstance(value, (bool, int, float))):
+                raise SuiteError(f, f"{p}.{op}", f"must be a number, true/false or null, got {short(value)}")
             out.append(Expectation(str(metric), op, value))
     return tuple(out)
 
@@ -559,6 +551,35 @@ def read_baseline(path: Path, spec: RunSpec | None = None) -> dict[str, Any]:
         raise BaselineError(path, f"holds method {doc.get('method')!r}, expected {spec.method!r}; "
                             "recreate it with `nscli check --update`")
     return doc
+
+
+def _value_ok(v: Any) -> bool:
+    if isinstance(v, float):
+        return math.isfinite(v)
+    if isinstance(v, list):
+        return all(isinstance(x, (str, int)) and not isinstance(x, bool) for x in v)
+    return v is None or isinstance(v, (bool, int, str))
+
+
+def corrupt_values(path: Path, base: dict[str, Any], now: dict[str, Any] | None = None, limit: int = 4) -> str | None:
+    """Why the values inside a baseline cannot be compared (a number that is text, NaN, a
+    list where a number belongs), or None. Such a baseline is reported by file (exit 1),
+    not as a regression."""
+    bv = values_of(base)
+    nv = values_of(now) if now is not None else {}
+    bad = []
+    for k, v in bv.items():
+        if not _value_ok(v):
+            bad.append(f"{k} = {short(v, 30)}")
+        elif k in nv and _number(nv[k]) and not (v is None or _number(v)):
+            bad.append(f"{k} = {short(v, 30)} (a number belongs there)")
+        elif k in nv and isinstance(nv[k], bool) and not (v is None or isinstance(v, bool)):
+            bad.append(f"{k} = {short(v, 30)} (true or false belongs there)")
+    if not bad:
+        return None
+    more = f" (+{len(bad) - limit} more)" if len(bad) > limit else ""
+    return (f"{path}: corrupt baseline: {', '.join(bad[:limit])}{more}; recreate it with `nscli check --update` "
+            "(or restore it from version control)")
 
 
 def baseline_document(spec: RunSpec, doc: dict[str, Any], suite_file: Path) -> dict[str, Any]:
@@ -751,6 +772,10 @@ def check_run(suite: Suite, spec: RunSpec, outcome: Outcome, update: bool = Fals
         base = read_baseline(bfile, spec)
     except BaselineError as exc:
         problem = str(exc)
+    if base is not None and outcome.doc is not None:
+        problem = corrupt_values(bfile, base, outcome.doc)
+        if problem is not None:
+            base = None
     if outcome.error is not None or outcome.doc is None:
         return RunCheck(spec, bfile, "failed-to-run", error=outcome.error, detail=outcome.detail,
                         baseline_problem=problem, wall_s=outcome.wall_s)

@@ -7,11 +7,38 @@ codes at the boundary (see :mod:`nscli.cli`).
 from __future__ import annotations
 
 import difflib
+import reprlib
 from collections.abc import Iterable
+from typing import Any
+
+#: the longest message an error carries; longer ones are cut (a value quoted in full
+#: could be megabytes: an expanded YAML alias, a long list)
+MAX_MESSAGE = 2000
 
 
 class NscliError(Exception):
-    """Base class of every error nscli raises on purpose."""
+    """Base class of every error nscli raises on purpose.
+
+    The CLI prints ``str(error)`` as one paragraph and exits 1 (see :mod:`nscli.cli`);
+    messages are cut at :data:`MAX_MESSAGE` characters.
+    """
+
+    def __str__(self) -> str:
+        text = super().__str__()
+        return text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE] + f"... ({len(text) - MAX_MESSAGE} more characters)"
+
+
+def short(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to about ``limit`` characters, for quoting a value in a message.
+
+    Large containers are not rendered in full first (reprlib stops early)."""
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = max(limit, 12)
+    r.maxlist = r.maxtuple = r.maxdict = r.maxset = 6
+    r.maxlevel = 3
+    r.maxlong = 40
+    text = r.repr(value)
+    return text if len(text) <= limit + 10 else text[:limit] + "..."
 
 
 class ScenarioError(NscliError):
@@ -38,6 +65,8 @@ class RobotError(NscliError):
 def did_you_mean(name: str, candidates: Iterable[str], limit: int = 12) -> str:
     """A hint listing ``candidates``, the closest matches to ``name`` first."""
     cands = list(dict.fromkeys(candidates))
+    if not cands:
+        return "there is nothing to choose from"
     close = difflib.get_close_matches(name, cands, n=3, cutoff=0.4)
     ordered = close + [c for c in cands if c not in close]
     shown = ", ".join(repr(c) for c in ordered[:limit])

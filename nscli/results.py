@@ -1,4 +1,4 @@
-"""Writing a run's results: ``metrics.json`` and ``timeseries.parquet``, atomically.
+"""A run's results: ``metrics.json`` and ``timeseries.parquet``, written as one folder, atomically.
 
 ``metrics.json`` is self-describing: result schema version, nscli and library versions,
 git revision (when the scenario lives in a git checkout), host, date, the resolved
@@ -10,10 +10,8 @@ from __future__ import annotations
 import datetime as _dt
 import io
 import json
-import os
 import platform
 import subprocess
-import tempfile
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -23,6 +21,7 @@ import pandas as pd
 
 from . import __version__, metrics
 from .runner import RunResult
+from .writing import atomic_write, replace_folder  # noqa: F401 - atomic_write is used as results.atomic_write
 
 RESULT_SCHEMA = 1
 LIBRARIES = ("numpy", "pin", "pybullet", "example-robot-data", "python-fcl", "pandas", "pyarrow")
@@ -47,31 +46,6 @@ def git_revision(where: Path) -> str | None:
     if rev.returncode != 0:
         return None
     return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def timeseries_frame(res: RunResult) -> pd.DataFrame:
@@ -137,6 +111,8 @@ def summary(res: RunResult, git: bool = True) -> dict[str, Any]:
         "libraries": library_versions(),
         "kernels": res.info.get("kernels"),  # NSCLI_KERNELS of the run: compiled or numpy (README "Speed")
         "git_revision": git_revision(Path(sc.file).resolve().parent) if git else None,
+        # nscli.accuracy: is sim.dt fine enough for the scenario's fastest mode (README, "Time step and accuracy")
+        "accuracy": sc.accuracy.as_dict() if getattr(sc, "accuracy", None) is not None else None,
         "metrics": metrics.compute(res),
         "timing": metrics.timing(res),
         "resolved_scenario": sc.resolved,
@@ -151,13 +127,20 @@ def render_run(res: RunResult, git: bool = True) -> tuple[dict[str, Any], bytes]
 
 
 def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes) -> tuple[Path, Path]:
-    """Write a rendered run atomically: the time series first, then ``metrics.json``
-    (so a folder with a ``metrics.json`` always has its time series)."""
+    """Write a rendered run as one folder, atomically (:func:`nscli.writing.replace_folder`):
+    a reader sees the previous run's metrics.json and timeseries.parquet or these, never a mix."""
     mpath = out_dir / "metrics.json"
     tpath = out_dir / "timeseries.parquet"
-    atomic_write(tpath, parquet)
-    atomic_write(mpath, (json.dumps(doc, indent=2, sort_keys=False) + "\n").encode())
+    text = json.dumps(doc, indent=2, sort_keys=False, allow_nan=True) + "\n"
+    replace_folder(out_dir, {tpath.name: parquet, mpath.name: text.encode()})
     return mpath, tpath
+
+
+def estimated_bytes(sc) -> int:
+    """An upper bound of a run's files: 8 bytes per value of the time series plus 256 kB."""
+    n, r = sc.robot.nv, len(sc.tasks)
+    columns = 3 + 5 * n + r * (2 * n + 9) + 7 * sum(t.kind in ("collision", "self_collision") for t in sc.tasks)
+    return 8 * columns * (sc.sim.steps + 1) + (256 << 10)
 
 
 def write_run(res: RunResult, out_dir: Path) -> tuple[Path, Path, dict[str, Any]]:

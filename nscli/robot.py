@@ -14,15 +14,17 @@ frames (aliases such as ``tcp``) and the default posture::
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import yaml
 
-from .errors import RobotError, ScenarioError, did_you_mean
+from .errors import RobotError, ScenarioError, did_you_mean, short
+from .loading import read_yaml
 
 ROBOT_DIR_ENV = "NSCLI_ROBOTS"
 
@@ -86,10 +88,7 @@ class RobotSpec:
 
 def load_robot_spec(path: Path) -> RobotSpec:
     """Read and check a robot description file."""
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ScenarioError(str(path), "", f"cannot read robot description: {exc}") from exc
+    raw = read_yaml(path, ScenarioError, "robot description")
     if not isinstance(raw, dict):
         raise ScenarioError(str(path), "", "a robot description must be a mapping")
     known = {"name", "urdf", "erd", "srdf", "srdf_state", "locked_joints", "frames", "default_posture",
@@ -97,6 +96,7 @@ def load_robot_spec(path: Path) -> RobotSpec:
     for k in raw:
         if k not in known:
             raise ScenarioError(str(path), str(k), f"unknown key; {did_you_mean(str(k), sorted(known))}")
+    _check_types(path, raw)
     if ("urdf" in raw) == ("erd" in raw):
         raise ScenarioError(str(path), "urdf", "give exactly one of `urdf` (a file) or `erd` (a path in example-robot-data)")
     urdf = (path.parent / raw["urdf"]) if "urdf" in raw else erd_share_dir() / str(raw["erd"])
@@ -131,6 +131,46 @@ def load_robot_spec(path: Path) -> RobotSpec:
         collision_from_urdf=bool(coll.get("from_urdf", False)),
         collision_bodies=tuple(bodies),
     )
+
+
+def _check_types(path: Path, raw: dict) -> None:
+    """The value types of a robot description (before any is used)."""
+    def fail(key: str, what: str) -> None:
+        raise ScenarioError(str(path), key, f"must be {what}, got {short(raw[key])}")
+
+    def number(x: Any) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+    for key in ("name", "urdf", "erd", "srdf", "srdf_state", "description"):
+        if key in raw and (not isinstance(raw[key], str) or (key != "description" and not raw[key])):
+            fail(key, "a non-empty string" if key != "description" else "a string")
+    if "default_posture" in raw and not (isinstance(raw["default_posture"], list)
+                                         and all(number(x) for x in raw["default_posture"])):
+        fail("default_posture", "a list of finite numbers (one per controlled joint)")
+    if "locked_joints" in raw and not (isinstance(raw["locked_joints"], dict)
+                                       and all(number(v) for v in raw["locked_joints"].values())):
+        fail("locked_joints", "a mapping joint name: finite number")
+    if "frames" in raw and not (isinstance(raw["frames"], dict)
+                                and all(isinstance(v, str) for v in raw["frames"].values())):
+        fail("frames", "a mapping alias: URDF frame name")
+    coll = raw.get("collision") or {}
+    if isinstance(coll, dict) and "from_urdf" in coll and not isinstance(coll["from_urdf"], bool):
+        raise ScenarioError(str(path), "collision.from_urdf", f"must be true or false, got {short(coll['from_urdf'])}")
+    if isinstance(coll, dict) and not isinstance(coll.get("bodies") or [], list):
+        raise ScenarioError(str(path), "collision.bodies", "must be a list of {link, sphere|capsule} bodies")
+    for i, b in enumerate(coll.get("bodies") or [] if isinstance(coll, dict) else []):
+        for kind, need, opt in (("sphere", ("radius",), ("center",)), ("capsule", ("p0", "p1", "radius"), ())):
+            if not isinstance(b, dict) or kind not in b:
+                continue
+            prm, where = b[kind], f"collision.bodies[{i}].{kind}"
+            if not isinstance(prm, dict) or any(k not in prm for k in need) or any(k not in need + opt for k in prm):
+                raise ScenarioError(str(path), where, "must be a mapping " + ("{radius, center (optional)}"
+                                    if kind == "sphere" else "{p0, p1, radius}"))
+            for k, v in prm.items():
+                ok = (number(v) and v > 0) if k == "radius" else \
+                    isinstance(v, list) and len(v) == 3 and all(number(x) for x in v)
+                if not ok:
+                    raise ScenarioError(str(path), f"{where}.{k}", f"must be {'a number > 0' if k == 'radius' else '3 finite numbers [m]'}, got {short(v)}")
 
 
 def spec_from_urdf(urdf: Path) -> RobotSpec:

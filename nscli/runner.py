@@ -33,6 +33,9 @@ FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
 DISTANCE_KINDS = ("collision", "self_collision")
+#: a run has diverged when the sum of its task potentials exceeds this many times the
+#: initial sum (at least 1 J): a numerically unstable loop grows without bound
+ENERGY_GROWTH = 1e6
 
 
 @dataclass
@@ -232,14 +235,23 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 ser.top[k] = stack[0][0]
             ser.gravity[k] = state.g
             err_k, pot_k, z_k = ser.error[k], ser.potential[k], ser.z[k]
+            pot = 0.0
             for i, ev in enumerate(evals):
                 e = ev.error
                 err_k[i] = math.sqrt(e.dot(e))
                 pot_k[i] = ev.potential
+                pot += ev.potential
                 z_k[i] = ev.z
                 if ev.points is not None:
                     ser.points[k, i] = ev.points
                     ser.distance[k, i] = ev.distance
+            if k == 0:
+                energy_bound = ENERGY_GROWTH * max(pot, 1.0)
+            elif not pot <= energy_bound:  # the loop is passive up to the energy the references bring in
+                result.diverged, result.diverged_at = True, t
+                result.diverged_reason = (f"the task potentials grew to {pot:.3g} J, more than {ENERGY_GROWTH:g} times "
+                                          f"the initial {energy_bound / ENERGY_GROWTH:.3g} J (floor 1 J)")
+                break
             if energies is not None:  # the level energies are computed after the loop, all steps at once
                 energies[0][k] = state.M
                 for j, i in enumerate(regular):

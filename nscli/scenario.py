@@ -15,12 +15,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from . import activation as act_mod
-from . import geometry
+from . import geometry, sanity
 from .activation import Activation
-from .errors import NscliError, ScenarioError, did_you_mean
+from .errors import NscliError, ScenarioError, did_you_mean, short
+from .loading import read_yaml
 from .projectors import METHODS, Continuous, DampedLeastSquares, Discontinuous, Projector
 from .robot import RobotModel, available_robots, load_robot_spec, spec_from_urdf
 from .schedule import Event, Schedule, ScheduleError
@@ -29,6 +29,7 @@ from .tasks.base import Compliance
 from .tasks.cartesian import AXES, ORIENTATION_AXES, POSITION_AXES
 from .trajectory import Reference
 from .world import Obstacle
+from .writing import folder_name_problem
 
 SCHEMA = 1
 _MISSING = object()
@@ -114,6 +115,7 @@ class Scenario:
     world: list[Obstacle] = field(default_factory=list)
     schedule: Schedule | None = None
     levels: list[int] = field(default_factory=list)  # level of each task; equal numbers share a level
+    accuracy: Any = None  # nscli.accuracy.Accuracy of sim.dt, set by the loader
 
     @property
     def method(self) -> str:
@@ -147,18 +149,18 @@ class _Reader:
     def number(self, node, key, path, default=_MISSING, *, positive=False, nonneg=False) -> float:
         v = self.get(node, key, path, default)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(_join(path, key), f"must be a finite number, got {v!r}")
+            self.fail(_join(path, key), f"must be a finite number, got {short(v)}")
         if positive and v <= 0:
-            self.fail(_join(path, key), f"must be > 0, got {v!r}")
+            self.fail(_join(path, key), f"must be > 0, got {short(v)}")
         if nonneg and v < 0:
-            self.fail(_join(path, key), f"must be >= 0, got {v!r}")
+            self.fail(_join(path, key), f"must be >= 0, got {short(v)}")
         return float(v)
 
     def vector(self, node, key, path, length=None, default=_MISSING, *, nonneg=False, what="") -> np.ndarray:
         v = self.get(node, key, path, default)
         p = _join(path, key)
         if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            self.fail(p, f"must be a list of numbers, got {v!r}")
+            self.fail(p, f"must be a list of numbers, got {short(v)}")
         if length is not None and len(v) != length:
             self.fail(p, f"has {len(v)} values, expected {length}{what}")
         arr = np.array(v, dtype=float)
@@ -173,26 +175,26 @@ class _Reader:
         v = self.get(node, key, path, default)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             if v < 0 or not math.isfinite(v):
-                self.fail(_join(path, key), f"must be >= 0, got {v!r}")
+                self.fail(_join(path, key), f"must be >= 0, got {short(v)}")
             return np.full(dim, float(v))
         return self.vector(node, key, path, dim, nonneg=True, what=what)
 
     def choice(self, node, key, path, choices, default=_MISSING) -> str:
         v = self.get(node, key, path, default)
         if v not in choices:
-            self.fail(_join(path, key), f"{v!r} is not valid; {did_you_mean(str(v), list(choices))}")
+            self.fail(_join(path, key), f"{short(v)} is not valid; {did_you_mean(str(v), list(choices))}")
         return str(v)
 
     def boolean(self, node, key, path, default=_MISSING) -> bool:
         v = self.get(node, key, path, default)
         if not isinstance(v, bool):
-            self.fail(_join(path, key), f"must be true or false, got {v!r}")
+            self.fail(_join(path, key), f"must be true or false, got {short(v)}")
         return v
 
     def string(self, node, key, path, default=_MISSING) -> str:
         v = self.get(node, key, path, default)
         if not isinstance(v, str) or not v:
-            self.fail(_join(path, key), f"must be a non-empty string, got {v!r}")
+            self.fail(_join(path, key), f"must be a non-empty string, got {short(v)}")
         return v
 
 
@@ -205,16 +207,9 @@ def _join(path: str, key: str | int) -> str:
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
     """Read, validate and build a scenario file; ``overrides`` maps key paths to values."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(str(path), "", f"cannot read the file: {exc.strerror or exc}") from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise ScenarioError(str(path), "", f"not valid YAML: {where}{getattr(exc, 'problem', exc)}") from exc
+    raw = read_yaml(path, ScenarioError, "scenario file")
+    if overrides and not isinstance(raw, dict):  # before --duration/--method are applied into it
+        _Reader(str(path)).mapping(raw, "", TOP_KEYS)
     for key, value in (overrides or {}).items():
         raw = set_key(raw, key, value, str(path))
     return load_dict(raw, str(path), base=path.parent)
@@ -239,7 +234,8 @@ def set_key(raw: Any, key: str, value: Any, file: str = "<overrides>") -> Any:
             else:
                 node = node.setdefault(part, {})
         else:
-            raise ScenarioError(file, ".".join(parts[:i]), "cannot set a key below a scalar")
+            raise ScenarioError(file, ".".join(parts[:i]), f"is {short(node)} (a {type(node).__name__}), not a "
+                                f"mapping, so {key} cannot be set; fix the file's structure first")
     return raw
 
 
@@ -286,7 +282,11 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
         rd.fail("schema", f"version {schema} is newer than this nscli understands ({SCHEMA}); upgrade nscli")
     if schema < 1:
         rd.fail("schema", f"must be {SCHEMA}")
+    given = top.get("name") is not None
     name = rd.string(top, "name", "", Path(file).stem)
+    bad_name = folder_name_problem(name)
+    if bad_name:
+        rd.fail("name", bad_name + ("" if given else " (the default, from the file name; give a `name:`)"))
     description = str(rd.get(top, "description", "", ""))
 
     robot = _robot(rd, top, base)
@@ -294,7 +294,9 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
     q0 = rd.vector(rnode, "q0", "robot", robot.nv, default=robot.default_posture().tolist(),
                    what=f" (one per controlled joint of {robot.name}: {robot.joint_names})")
 
-    snode = rd.mapping(rd.get(top, "sim", "", {}), "sim", {"dt", "duration", "gravity", "max_joint_velocity", "torque_limits"})
+    snode = rd.mapping(rd.get(top, "sim", "", {}), "sim",
+                       {"dt", "duration", "gravity", "max_joint_velocity", "torque_limits", "allow_coarse"})
+    allow_coarse = rd.boolean(snode, "allow_coarse", "sim") if "allow_coarse" in snode else False  # not filled in
     dt = rd.number(snode, "dt", "sim", 0.001, positive=True)
     duration = rd.number(snode, "duration", "sim", 2.0, positive=True)
     if duration < dt:
@@ -345,8 +347,10 @@ def load_dict(raw: Any, file: str, base: Path | None = None) -> Scenario:
         rd.fail("schedule", "tasks sharing a level (`level:`) cannot be combined with a schedule yet")
     if schedule is not None and controller.coriolis_compensation:
         rd.fail("controller.coriolis_compensation", "cannot be combined with a `schedule` (2013 assumes a fixed hierarchy)")
-    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
-                    levels)
+    sc = Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
+                  levels)
+    sc.accuracy = sanity.check(sc, allow_coarse)  # q0 in the joint limits, step count, time step (nscli.sanity)
+    return sc
 
 
 def _levels(rd: _Reader, items: list) -> list[int]:
@@ -652,19 +656,23 @@ def _activation(rd: _Reader, node: dict, path: str, shape: str, kind: str) -> Ac
                    "torque_rate_max, z_rate_max and tau_sec_max (2012 eq. (20))")
     default_dir = "decreasing" if kind in ("manipulability", "collision", "self_collision") else _MISSING
     direction = rd.choice(a, "direction", p, ["increasing", "decreasing"], default_dir)
-    if "n_max" in rate:
-        n_max = rd.number(a, "n_max", p, positive=True)
-    else:
-        n_max = act_mod.n_max_from_budget(
-            rd.number(a, "torque_rate_max", p, positive=True),
-            rd.number(a, "z_rate_max", p, positive=True),
-            rd.number(a, "tau_sec_max", p, positive=True),
+    try:
+        if "n_max" in rate:
+            n_max = rd.number(a, "n_max", p, positive=True)
+        else:
+            n_max = act_mod.n_max_from_budget(
+                rd.number(a, "torque_rate_max", p, positive=True),
+                rd.number(a, "z_rate_max", p, positive=True),
+                rd.number(a, "tau_sec_max", p, positive=True),
+            )
+        end = rd.number(a, next(iter(one)), p)
+        return act_mod.from_n_max(
+            start=end if "start" in one else None, full=end if "full" in one else None,
+            n_max=n_max, increasing=direction == "increasing", shape=shape,
         )
-    end = rd.number(a, next(iter(one)), p)
-    return act_mod.from_n_max(
-        start=end if "start" in one else None, full=end if "full" in one else None,
-        n_max=n_max, increasing=direction == "increasing", shape=shape,
-    )
+    except act_mod.ActivationError as exc:
+        rd.fail(p, str(exc))
+        raise
 
 
 def _reference(rd: _Reader, node: dict, path: str, dim: int, what: str) -> Reference:

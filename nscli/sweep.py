@@ -53,10 +53,10 @@ from typing import Any, Protocol
 
 import numpy as np
 import pandas as pd
-import yaml
 
 from . import results
-from .errors import NscliError, did_you_mean
+from .errors import NscliError, did_you_mean, short
+from .loading import parse_yaml, peek_yaml, read_yaml
 from .metrics import flatten
 from .projectors import METHODS
 from .scenario import get_key
@@ -84,32 +84,15 @@ class SweepError(NscliError):
 # --------------------------------------------------------------------------- values
 
 
-class _Loader(yaml.SafeLoader):
-    """YAML for sweep files and option values: no base-60 ints (``2:20:10`` stays a range
-    string), and ``1e-3`` is a float (YAML 1.2), unlike PyYAML's YAML 1.1 default."""
-
-
-_Loader.yaml_implicit_resolvers = {
-    k: [(tag, rx) for tag, rx in v if tag not in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-_Loader.add_implicit_resolver("tag:yaml.org,2002:int", re.compile(r"^[-+]?(?:0|[1-9][0-9_]*|0x[0-9a-fA-F_]+)$"),
-                              list("-+0123456789"))
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^(?:[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)"
-               r"|\.(?:nan|NaN|NAN))$"),
-    list("-+0123456789."))
-
+#: values of one range, and runs of one sweep (checked before anything is planned)
+MAX_RANGE = 10_000
+MAX_RUNS = 100_000
 _RANGE = re.compile(r"^\s*([-+.0-9eE]+)\s*:\s*([-+.0-9eE]+)\s*:\s*([0-9]+)\s*(?::\s*(lin|log)\s*)?$")
 
 
 def parse_value(text: str) -> Any:
     """One value of an option, as YAML (``0.05`` -> float, ``[1, 2]`` -> list, ``dls`` -> str)."""
-    try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        raise SweepError("value", text, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    return parse_yaml(text, "value", lambda _f, _p, msg: SweepError("value", short(text, 40), msg))
 
 
 def _number(text: str) -> int | float:
@@ -127,6 +110,8 @@ def expand_range(start: float, stop: float, num: int, log: bool = False) -> list
     """
     if num < 1:
         raise ValueError("num must be >= 1")
+    if num > MAX_RANGE:
+        raise ValueError(f"num = {num}: a range has at most {MAX_RANGE} values")
     if num == 1:
         return [start]
     if log:
@@ -341,10 +326,7 @@ def _isnum(v: Any) -> bool:
 
 def is_sweep_file(path: Path) -> bool:
     """A sweep file is a YAML mapping with a ``sweep:`` (schema) key; scenarios have ``schema:``."""
-    try:
-        raw = yaml.load(Path(path).read_text(), Loader=_Loader)  # noqa: S506
-    except (OSError, yaml.YAMLError):
-        return False
+    raw = peek_yaml(path)
     return isinstance(raw, dict) and "sweep" in raw
 
 
@@ -352,12 +334,7 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
     """Read a sweep file (format in README, "Sweeps"); scenario paths are relative to it."""
     path = Path(path)
     where = str(path)
-    try:
-        raw = yaml.load(path.read_text(), Loader=_Loader)  # noqa: S506
-    except OSError as exc:
-        raise SweepError(where, "", f"cannot read the file: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise SweepError(where, "", f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    raw = read_yaml(path, SweepError, "sweep file")
     if not isinstance(raw, dict):
         raise SweepError(where, "", "must be a mapping with `sweep: 1` and `scenarios:`")
     for k in raw:
@@ -471,18 +448,15 @@ def plan(design: SweepDesign) -> list[RunSpec]:
     from .scenario import set_key
 
     design.check()
+    total = len(design.scenarios) * len(design.methods) * len(design.seeds) * math.prod(len(a.values) for a in design.grid)
+    if total > MAX_RUNS:
+        raise SweepError("sweep", "grid", f"{total} runs (scenarios x grid x methods x seeds); a sweep has at most "
+                         f"{MAX_RUNS}")
     specs: dict[str, RunSpec] = {}
     grid_keys = {a.key for a in design.grid}
     fixed = sorted(((k, v) for k, v in dict(design.fixed).items() if k not in grid_keys), key=lambda kv: kv[0])
     for path in design.scenarios:
-        try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise ScenarioError(str(path), "", f"cannot read the file: {exc.strerror or exc}") from None
-        try:
-            raw = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ScenarioError(str(path), "", f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+        raw = read_yaml(path, ScenarioError, "scenario file")
         if not isinstance(raw, dict):
             raise ScenarioError(str(path), "", "must be a mapping (a scenario file)")
         name = str(raw.get("name") or Path(path).stem)

@@ -7,12 +7,13 @@ Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
 
-from .. import __version__
-from ..errors import NscliError
+from .. import __version__, loading
+from ..errors import NscliError, short
 from .bench import bench_cmd
 from .check import check_cmd
 from .compare import compare_cmd
@@ -27,13 +28,56 @@ CONTEXT = {"help_option_names": ["-h", "--help"]}
 
 
 class Group(click.Group):
-    """Turns library errors into one-paragraph messages (exit 1), never a traceback."""
+    """The error boundary: every error becomes a one-paragraph message (exit 1), never a
+    traceback. :class:`~nscli.errors.NscliError` (bad input) prints its message; an
+    OSError names the file and the system's reason; anything else is an internal error,
+    reported with the command's input files and a request for a bug report
+    (``NSCLI_DEBUG=1`` shows the traceback instead)."""
 
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise
         except NscliError as exc:
             raise click.ClickException(str(exc)) from None
+        except Exception as exc:
+            if os.environ.get("NSCLI_DEBUG"):
+                raise
+            raise click.ClickException(boundary_message(exc, ctx)) from None
+
+
+def boundary_message(exc: BaseException, ctx: click.Context | None = None) -> str:
+    """The one paragraph for an exception that is not an NscliError."""
+    if isinstance(exc, OSError) and not isinstance(exc, (BrokenPipeError,)) and exc.errno is not None:
+        where = exc.filename or "the output"
+        return f"{_printable(str(where))}: {exc.strerror or exc} (nothing more was written)"
+    if isinstance(exc, MemoryError):
+        return (f"ran out of memory{_inputs(ctx)}; the input asks for more than this machine has "
+                "(a shorter sim.duration or a coarser grid needs less)")
+    return (f"internal error{_inputs(ctx)}: {type(exc).__name__}: {short(str(exc), 200)}. This is a bug in "
+            f"nscli {__version__}, not a problem of your file's format: please report it with the command line "
+            "and the file(s) named here (NSCLI_DEBUG=1 shows the traceback).")
+
+
+def _printable(text: str) -> str:
+    return text.replace("\x00", "\\0")
+
+
+def _inputs(ctx: click.Context | None) -> str:
+    """' while reading/running <files>' from the command line's existing files."""
+    args = list(sys.argv[1:]) if ctx is None else [*ctx.protected_args, *ctx.args]
+    files = []
+    for a in args:
+        try:
+            if "\x00" not in a and not a.startswith("-") and os.path.isfile(a):
+                files.append(a)
+        except (OSError, ValueError):
+            pass
+    last = loading.last_read()
+    if last and last not in files:
+        files.append(last)
+    return f" (input: {', '.join(files[:6])})" if files else ""
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name, cmd, rest = super().resolve_command(ctx, args)

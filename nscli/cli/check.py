@@ -69,6 +69,20 @@ def _baseline_message(rep: chk.CheckReport) -> str:
     return "\n".join(r.baseline_problem or "" for r in bad)
 
 
+def _check_targets(s: chk.Suite, json_out: Path | None, junit_out: Path | None, update: bool) -> None:
+    """Before running anything: the report files and (with --update) the baselines folder are writable."""
+    from ..writing import OutputError, check_output
+
+    for opt, f in (("--json", json_out), ("--junit", junit_out)):
+        if f is None:
+            continue
+        if f.is_dir():
+            raise OutputError(f, f"{opt}: is a folder; give a file name")
+        check_output(f.parent if str(f.parent) else Path("."))
+    if update:
+        check_output(s.baselines)
+
+
 @click.command("check")
 @click.argument("suite", required=False, default=DEFAULT_SUITE, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--update", is_flag=True,
@@ -103,6 +117,7 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
     if not suite.exists() and suite == DEFAULT_SUITE:
         raise click.ClickException(f"no suite file {suite} here; run from the project root or give SUITE")
     s = chk.load_suite(suite, baselines)
+    _check_targets(s, json_out, junit_out, update)
     try:
         total = len(s.select(only).runs)
     except chk.SuiteError as exc:

@@ -13,7 +13,7 @@ from ..results import atomic_write, run_dir, write_run
 from ..scenario import load_scenario
 from . import report
 from .export import check_single, export_run, file_option, target
-from .options import duration_option, out_option, parse_methods
+from .options import accuracy_warnings, allow_coarse_option, duration_option, out_option, parse_methods, preflight
 from .progress import RunProgress
 from .run import EXIT_DIVERGED, overrides
 
@@ -34,8 +34,9 @@ LEVEL_KEYS = ["priority_leak_max", "priority_leak_max_full", "priority_leak_forc
 @file_option("mcap", ".mcap", "Also write an MCAP log into each run folder (log.mcap; no FILE: one log per run).")
 @click.option("--figure/--no-figure", default=True, show_default=True,
               help="Write the comparison figure (comparison.png, .svg) next to comparison.csv.")
+@allow_coarse_option
 def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float | None, rerun: str | None,
-                mcap: str | None, figure: bool) -> None:
+                mcap: str | None, figure: bool, allow_coarse: bool) -> None:
     """Run SCENARIO under each method and print the metrics side by side.
 
     Writes each run like `nscli run`, and OUT/<scenario>/comparison.csv with one row
@@ -50,7 +51,9 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
       nscli compare scenarios/slider_wall.yaml --rerun --duration 2
     """
     check_single(mcap, "mcap", len(methods))
-    loaded = [load_scenario(scenario, overrides(m, duration)) for m in methods]
+    loaded = [load_scenario(scenario, overrides(m, duration, allow_coarse)) for m in methods]
+    preflight(out, loaded)
+    accuracy_warnings(loaded[:1])
     flat: dict[str, dict] = {}
     runs: list[RunData] = []
     diverged = False

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-import yaml
 
 from ..errors import NscliError
+from ..loading import peek_yaml
 from ..projectors import METHODS
 from ..robot import RobotModel, available_robots, load_robot_spec
 from ..tasks import KINDS
@@ -50,13 +50,12 @@ def list_cmd(what: str, folder: Path) -> None:
                 click.echo(f"  collision bodies: {len(rm.bodies)} on {shown}")
                 click.echo(f"  self-collision pairs disabled by the SRDF: {len(rm.disabled_pairs)}")
     else:
+        if not folder.is_dir():
+            raise click.ClickException(f"no folder {folder} here (run it in a checkout of nscli, or give --dir)")
         files = sorted(folder.glob("*.yaml"))
         if not files:
-            click.echo(f"no scenario files in {folder}")
+            raise click.ClickException(f"no scenario files (*.yaml) in {folder}")
         for f in files:
-            try:
-                raw = yaml.safe_load(f.read_text()) or {}
-            except yaml.YAMLError:
-                raw = {}
+            raw = peek_yaml(f) or {}
             desc = " ".join(str(raw.get("description", "")).split()) if isinstance(raw, dict) else ""
             click.echo(f"{f.name:32s} {desc[:100]}")

@@ -27,3 +27,35 @@ def parse_methods(ctx, param, value: str | None):
     if bad or not methods:
         raise click.BadParameter(f"{', '.join(bad) or value!r}: choose from {', '.join(METHODS)}")
     return methods
+
+allow_coarse_option = click.option(
+    "--allow-coarse", is_flag=True, default=False,
+    help="Run even when sim.dt is numerically unstable for the scenario's fastest mode (sim.allow_coarse; "
+         "the results are flagged in metrics.json under `accuracy`).")
+
+
+def accuracy_warnings(loaded) -> None:
+    """One warning line on stderr per loaded scenario whose time step is not accurate."""
+    for sc in loaded:
+        acc = getattr(sc, "accuracy", None)
+        line = acc.warning() if acc is not None else None
+        if line:
+            click.echo(f"{sc.file}: {line}", err=True)
+
+
+def preflight(out: Path, loaded) -> None:
+    """Before the first simulation: run folders distinct, the output location writable with room."""
+    from ..errors import NscliError
+    from ..results import estimated_bytes
+    from ..writing import check_output
+
+    seen: dict[tuple[str, str], str] = {}
+    for sc in loaded:
+        key = (sc.name, sc.method)
+        if key in seen:
+            raise NscliError(f"{sc.file}: name: {sc.name!r} is also the name of {seen[key]}; both runs would be "
+                             f"written to {out / sc.name / sc.method} and one would overwrite the other; give one "
+                             "of them another `name`")
+        seen[key] = sc.file
+    check_output(out, sum(estimated_bytes(sc) for sc in loaded),
+                 tuple(f"{sc.name}/{sc.method}" for sc in loaded))

@@ -10,14 +10,24 @@ from ..results import run_dir, write_run
 from ..scenario import load_scenario
 from . import report
 from .export import check_single, export_run, mcap_option, rerun_option
-from .options import duration_option, method_option, out_option, scenario_args
+from .options import (
+    accuracy_warnings,
+    allow_coarse_option,
+    duration_option,
+    method_option,
+    out_option,
+    preflight,
+    scenario_args,
+)
 from .progress import RunProgress
 
 EXIT_DIVERGED = 3
 
 
-def overrides(method: str | None, duration: float | None) -> dict:
+def overrides(method: str | None, duration: float | None, allow_coarse: bool = False) -> dict:
     o: dict = {}
+    if allow_coarse:
+        o["sim.allow_coarse"] = True
     if method:
         o["projector.method"] = method
     if duration:
@@ -32,11 +42,13 @@ def overrides(method: str | None, duration: float | None) -> dict:
 @duration_option
 @rerun_option
 @mcap_option
+@allow_coarse_option
 def run_cmd(scenarios: tuple[Path, ...], method: str | None, out: Path, duration: float | None,
-            rerun: str | None, mcap: str | None) -> None:
+            rerun: str | None, mcap: str | None, allow_coarse: bool) -> None:
     """Simulate SCENARIO files and write metrics.json + timeseries.parquet.
 
-    Every file is validated before the first simulation starts. Results go to
+    Every file is validated, and the output location checked, before the first
+    simulation starts. Results go to
     OUT/<scenario>/<method>/. With --rerun, also a rerun recording (recording.rrd:
     the robot in 3D and the time series; open it with `nscli view`); with --mcap,
     an MCAP log (log.mcap, for Foxglove). Both are written after the simulation, from
@@ -50,7 +62,9 @@ def run_cmd(scenarios: tuple[Path, ...], method: str | None, out: Path, duration
     """
     check_single(rerun, "rerun", len(scenarios))
     check_single(mcap, "mcap", len(scenarios))
-    loaded = [load_scenario(p, overrides(method, duration)) for p in scenarios]
+    loaded = [load_scenario(p, overrides(method, duration, allow_coarse)) for p in scenarios]
+    preflight(out, loaded)
+    accuracy_warnings(loaded)
     con = report.console()
     diverged = False
     with RunProgress(con, len(loaded)) as prog:
