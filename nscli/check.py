@@ -561,6 +561,11 @@ def _value_ok(v: Any) -> bool:
     return v is None or isinstance(v, (bool, int, str))
 
 
+def _prefixes(key: str) -> list[str]:
+    parts = key.split(".")
+    return [".".join(parts[:i]) for i in range(1, len(parts))]
+
+
 def corrupt_values(path: Path, base: dict[str, Any], now: dict[str, Any] | None = None, limit: int = 4) -> str | None:
     """Why the values inside a baseline cannot be compared (a number that is text, NaN, a
     list where a number belongs), or None. Such a baseline is reported by file (exit 1),
@@ -575,6 +580,8 @@ def corrupt_values(path: Path, base: dict[str, Any], now: dict[str, Any] | None 
             bad.append(f"{k} = {short(v, 30)} (a number belongs there)")
         elif k in nv and isinstance(nv[k], bool) and not (v is None or isinstance(v, bool)):
             bad.append(f"{k} = {short(v, 30)} (true or false belongs there)")
+        elif k not in nv and any(p in nv for p in _prefixes(k)):
+            bad.append(f"{next(p for p in _prefixes(k) if p in nv)} is a mapping (a value belongs there)")
     if not bad:
         return None
     more = f" (+{len(bad) - limit} more)" if len(bad) > limit else ""

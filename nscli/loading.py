@@ -217,19 +217,21 @@ def parse_yaml(text: str, file: str = "<text>", error: ErrorType = InputError) -
         loader.dispose()
 
 
-_LAST: list[str] = []
+_READ: dict[str, None] = {}  # files read in this process, in order (the last 50)
 
 
-def last_read() -> str | None:
-    """The file read last in this process (named in an internal-error message)."""
-    return _LAST[-1] if _LAST else None
+def files_read() -> list[str]:
+    """The input files read in this process, first first (named in an internal-error message)."""
+    return list(_READ)
 
 
 def read_text(path: str | Path, error: ErrorType = InputError, what: str = "file") -> str:
     """The UTF-8 text of a regular file of at most :data:`MAX_FILE_BYTES`."""
     path = Path(path)
     f = str(path)
-    _LAST[:] = [f.replace("\x00", "\\0")]
+    _READ[f.replace("\x00", "\\0")] = None
+    while len(_READ) > 50:
+        del _READ[next(iter(_READ))]
     try:
         st = os.stat(path)
     except ValueError:

@@ -14,8 +14,11 @@ frames (aliases such as ``tcp``) and the default posture::
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
+import tempfile
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -133,6 +136,30 @@ def load_robot_spec(path: Path) -> RobotSpec:
     )
 
 
+@contextlib.contextmanager
+def captured_stderr(into: list[str]):
+    """What C/C++ code writes to file descriptor 2 inside the block goes into ``into``."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stderr (a test runner's capture)
+        fd = 2
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            saved = os.dup(fd)
+        except OSError:
+            yield
+            return
+        sys.stderr.flush()
+        os.dup2(tmp.fileno(), fd)
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            into.append(tmp.read(4096).decode("utf-8", "replace"))
+
+
 def _check_types(path: Path, raw: dict) -> None:
     """The value types of a robot description (before any is used)."""
     def fail(key: str, what: str) -> None:
@@ -192,13 +219,17 @@ class RobotModel:
         import pinocchio as pin
 
         self.spec = spec
+        err: list[str] = []
         try:
-            full = pin.buildModelFromUrdf(str(spec.urdf))
-            geom = None
-            if spec.collision_from_urdf:
-                geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION, package_dirs=[str(_package_root())])
+            with captured_stderr(err):  # urdfdom prints "Error: ..." lines of its own on fd 2
+                full = pin.buildModelFromUrdf(str(spec.urdf))
+                geom = None
+                if spec.collision_from_urdf:
+                    geom = pin.buildGeomFromUrdf(full, str(spec.urdf), pin.COLLISION, package_dirs=[str(_package_root())])
         except Exception as exc:  # pinocchio raises plain ValueError/RuntimeError
-            raise RobotError(f"{spec.urdf.name}: Pinocchio cannot parse the URDF: {exc}") from exc
+            said = " ".join(" ".join(err).split())[:300]
+            raise RobotError(f"{spec.urdf.name}: Pinocchio cannot parse the URDF: {short(str(exc), 200)}"
+                             + (f" (urdfdom: {said})" if said else "")) from exc
         names = list(full.names)[1:]
         for j in spec.locked_joints:
             if j not in names:

@@ -33,9 +33,10 @@ FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
 DISTANCE_KINDS = ("collision", "self_collision")
-#: a run has diverged when the sum of its task potentials exceeds this many times the
-#: initial sum (at least 1 J): a numerically unstable loop grows without bound
-ENERGY_GROWTH = 1e6
+#: a run has diverged when a task's error exceeds this many times (1 + its initial error
+#: + the span of its reference) [m, rad, units of z]: errors of a run that means anything
+#: stay below their initial error plus what the reference asks (README, "Time step and accuracy")
+ERROR_BOUND = 10.0
 
 
 @dataclass
@@ -173,6 +174,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
         (_diverged_compiled, step_kernels.saturate, step_kernels.all_finite, step_kernels.sum_levels)
         if ctl.compiled else (_diverged, _saturate, _all_finite, _sum_levels))
     applied = np.zeros(n)
+    spans = [reference_span(t) for t in sc.tasks]
+    err_bound = [math.inf] * r
     wall0 = time.perf_counter()
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
         k = 0
@@ -235,22 +238,23 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 ser.top[k] = stack[0][0]
             ser.gravity[k] = state.g
             err_k, pot_k, z_k = ser.error[k], ser.potential[k], ser.z[k]
-            pot = 0.0
+            beyond = -1
             for i, ev in enumerate(evals):
                 e = ev.error
-                err_k[i] = math.sqrt(e.dot(e))
+                err_k[i] = ei = math.sqrt(e.dot(e))
+                if ei > err_bound[i]:
+                    beyond = i
                 pot_k[i] = ev.potential
-                pot += ev.potential
                 z_k[i] = ev.z
                 if ev.points is not None:
                     ser.points[k, i] = ev.points
                     ser.distance[k, i] = ev.distance
             if k == 0:
-                energy_bound = ENERGY_GROWTH * max(pot, 1.0)
-            elif not pot <= energy_bound:  # the loop is passive up to the energy the references bring in
+                err_bound = [ERROR_BOUND * (1.0 + float(err_k[i]) + spans[i]) for i in range(len(tasks))]
+            elif beyond >= 0:
                 result.diverged, result.diverged_at = True, t
-                result.diverged_reason = (f"the task potentials grew to {pot:.3g} J, more than {ENERGY_GROWTH:g} times "
-                                          f"the initial {energy_bound / ENERGY_GROWTH:.3g} J (floor 1 J)")
+                result.diverged_reason = (f"the error of {tasks[beyond].name} grew to {err_k[beyond]:.4g}, more than "
+                                          f"{ERROR_BOUND:g} (1 + initial error + reference span) = {err_bound[beyond]:.4g}")
                 break
             if energies is not None:  # the level energies are computed after the loop, all steps at once
                 energies[0][k] = state.M
@@ -275,6 +279,15 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     if k < N:
         result.series = ser.truncate(k)
     return result
+
+
+def reference_span(task) -> float:
+    """How far the task's reference moves (the norm of its range over the waypoints); 0 for constraints."""
+    ref = getattr(task, "reference", None)
+    if ref is None:
+        return 0.0
+    vals = np.asarray(ref.values, dtype=float)
+    return float(np.linalg.norm(vals.max(axis=0) - vals.min(axis=0)))
 
 
 def _sum_levels(tau_levels: np.ndarray, g: np.ndarray, with_g: bool) -> np.ndarray:

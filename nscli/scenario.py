@@ -507,6 +507,14 @@ def _world(rd: _Reader, top: dict, base: Path | None) -> list[Obstacle]:
             f = (base or Path.cwd()) / rd.string(node, "file", path)
             if not f.is_file():
                 rd.fail(f"{path}.file", f"mesh file not found: {node['file']}")
+            try:  # read now, not in the middle of the run
+                verts, _ = geometry.load_mesh_hull(str(f))
+            except Exception as exc:  # coal/assimp raise ValueError/RuntimeError with a C++ trace
+                reason = str(exc).strip().splitlines()
+                why = next((ln.split(":", 1)[1].strip() for ln in reason if ln.startswith("message:")), short(str(exc)))
+                rd.fail(f"{path}.file", f"{node['file']} cannot be read as a mesh ({why}); give an STL, OBJ, DAE or PLY file")
+            if len(verts) < 4:
+                rd.fail(f"{path}.file", f"{node['file']}: the mesh has {len(verts)} hull points; a solid needs at least 4")
             shp = geometry.Shape("mesh", mesh=str(f))
         if ("position" in node) == ("trajectory" in node):
             rd.fail(path, "give exactly one of `position` (fixed) or `trajectory` (moving, positions over time)")

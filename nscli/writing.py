@@ -196,7 +196,7 @@ def check_name(path: Path) -> None:
                                     f"file systems take at most {NAME_MAX}")
 
 
-def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = ()) -> None:
+def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = (), what: str = "--out") -> None:
     """Check, before simulating, that ``root`` is or can be a writable folder with room for
     ``need_bytes``; ``children`` are the sub-paths that will be written below it.
 
@@ -213,14 +213,14 @@ def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = ()
             break
         existing = existing.parent
     if not existing.is_dir():
-        what = "is a file" if existing == root else f"lies below {existing}, which is a file, not a folder"
-        raise OutputError(root, f"{what}; choose another --out")
+        why = "is a file, not a folder" if existing == root else f"lies below {existing}, which is a file, not a folder"
+        raise OutputError(root, f"{why}; choose another {what}")
     for c in children:  # a run folder's path must not run into a file either
         p = root
         for part in Path(c).parts:
             p = p / part
             if p.exists() and not p.is_dir():
-                raise OutputError(p, "is a file where a results folder goes; remove it or choose another --out")
+                raise OutputError(p, f"is a file where a results folder goes; remove it or choose another {what}")
     created = []
     p = root
     while not p.exists():

@@ -116,6 +116,7 @@ def test_divergence_exit_status(tmp_path):
     raw["tasks"][1]["stiffness"] = 1e8  # explicit integration at 1 ms is unstable
     raw["sim"]["duration"] = 0.5
     raw["sim"]["torque_limits"] = False  # else the 1000 N effort limit keeps it stable
+    raw["sim"]["allow_coarse"] = True  # else refused at load: the step is numerically unstable (nscli.accuracy)
     f = tmp_path / "div.yaml"
     f.write_text(yaml.safe_dump(raw))
     r = invoke("run", f, "--out", tmp_path / "o")

@@ -25,6 +25,7 @@ from .validate import validate_cmd
 from .view import view_cmd
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}
+ARGV = "nscli.argv"
 
 
 class Group(click.Group):
@@ -33,6 +34,10 @@ class Group(click.Group):
     OSError names the file and the system's reason; anything else is an internal error,
     reported with the command's input files and a request for a bug report
     (``NSCLI_DEBUG=1`` shows the traceback instead)."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        ctx.meta[ARGV] = list(args)  # for the internal-error message (click consumes them)
+        return super().parse_args(ctx, args)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -52,6 +57,8 @@ def boundary_message(exc: BaseException, ctx: click.Context | None = None) -> st
     if isinstance(exc, OSError) and not isinstance(exc, (BrokenPipeError,)) and exc.errno is not None:
         where = exc.filename or "the output"
         return f"{_printable(str(where))}: {exc.strerror or exc} (nothing more was written)"
+    if isinstance(exc, ValueError) and "null byte" in str(exc):  # os.stat of a path with NUL (click.Path)
+        return "a file or folder name given contains a NUL character, which no file system takes"
     if isinstance(exc, MemoryError):
         return (f"ran out of memory{_inputs(ctx)}; the input asks for more than this machine has "
                 "(a shorter sim.duration or a coarser grid needs less)")
@@ -66,7 +73,7 @@ def _printable(text: str) -> str:
 
 def _inputs(ctx: click.Context | None) -> str:
     """' while reading/running <files>' from the command line's existing files."""
-    args = list(sys.argv[1:]) if ctx is None else [*ctx.protected_args, *ctx.args]
+    args = list(ctx.meta.get(ARGV, ())) if ctx is not None else list(sys.argv[1:])
     files = []
     for a in args:
         try:
@@ -74,10 +81,8 @@ def _inputs(ctx: click.Context | None) -> str:
                 files.append(a)
         except (OSError, ValueError):
             pass
-    last = loading.last_read()
-    if last and last not in files:
-        files.append(last)
-    return f" (input: {', '.join(files[:6])})" if files else ""
+    files += [f for f in loading.files_read() if f not in files]
+    return f" (input: {', '.join(files[:6])}{', ...' if len(files) > 6 else ''})" if files else ""
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name, cmd, rest = super().resolve_command(ctx, args)

@@ -78,9 +78,9 @@ def _check_targets(s: chk.Suite, json_out: Path | None, junit_out: Path | None, 
             continue
         if f.is_dir():
             raise OutputError(f, f"{opt}: is a folder; give a file name")
-        check_output(f.parent if str(f.parent) else Path("."))
+        check_output(f.parent, what=f"{opt} file")
     if update:
-        check_output(s.baselines)
+        check_output(s.baselines, what="--baselines folder")
 
 
 @click.command("check")
