@@ -99,12 +99,18 @@ def linear_model(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def estimate(M: np.ndarray, Kq: np.ndarray, Dq: np.ndarray, dt: float) -> Accuracy:
     """The rule of the module doc for given M, K_q, D_q and dt."""
     n = M.shape[0]
-    Minv = np.linalg.inv(M)
-    Om, De = Minv @ Kq, Minv @ Dq
+    with np.errstate(all="ignore"):
+        Minv = np.linalg.inv(M)
+        Om, De = Minv @ Kq, Minv @ Dq
+    if not (np.all(np.isfinite(Om)) and np.all(np.isfinite(De))):  # stiffness beyond floating point: no step is fine enough
+        return Accuracy("unstable", float(dt), math.inf, math.inf, math.inf, 0.0)
     eye = np.eye(n)
     Ac = np.block([[np.zeros((n, n)), eye], [-Om, -De]])
     lam = float(np.max(np.abs(np.linalg.eigvals(Ac)))) if n else 0.0
-    Ad = np.block([[eye - dt * dt * Om, dt * (eye - dt * De)], [-dt * Om, eye - dt * De]])
+    with np.errstate(all="ignore"):
+        Ad = np.block([[eye - dt * dt * Om, dt * (eye - dt * De)], [-dt * Om, eye - dt * De]])
+    if not np.all(np.isfinite(Ad)):
+        return Accuracy("unstable", float(dt), lam, lam * dt, math.inf, H_COARSE / lam if lam > 0 else math.inf)
     rho = float(np.max(np.abs(np.linalg.eigvals(Ad)))) if n else 0.0
     h = lam * dt
     status = "unstable" if rho > 1 + RHO_TOL else "coarse" if h > H_COARSE else "ok"

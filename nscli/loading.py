@@ -220,6 +220,11 @@ def parse_yaml(text: str, file: str = "<text>", error: ErrorType = InputError) -
 _READ: dict[str, None] = {}  # files read in this process, in order (the last 50)
 
 
+def forget_files_read() -> None:
+    """Start a new list (at the start of a command)."""
+    _READ.clear()
+
+
 def files_read() -> list[str]:
     """The input files read in this process, first first (named in an internal-error message)."""
     return list(_READ)

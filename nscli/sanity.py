@@ -65,7 +65,11 @@ def check(sc: Scenario, allow_coarse: bool = False) -> accuracy.Accuracy:
     if have is not None and need > have:
         raise ScenarioError(f, "sim.duration", f"{steps} steps need about {need / 2**30:.1f} GiB for the time series; "
                             f"this machine has {have / 2**30:.1f} GiB (a shorter duration or a larger dt needs less)")
-    est = accuracy.assess(sc)
+    try:
+        est = accuracy.assess(sc)
+    except np.linalg.LinAlgError as exc:
+        raise ScenarioError(f, "robot", f"the model of {robot.name} cannot be evaluated at q0 ({exc}): a link "
+                            "without mass or inertia in the URDF?") from None
     if est.status == "unstable" and not allow_coarse:
         raise ScenarioError(f, "sim.dt", est.describe() + ". The results would not mean anything; set a smaller "
                             "sim.dt, or run it anyway with --allow-coarse (sim.allow_coarse: true)")

@@ -607,8 +607,9 @@ def _task(rd, node, path, kind, name, robot: RobotModel, shape) -> Task:
             rd.fail(f"{path}.frame", f"{frame!r} is not a frame of {robot.name}; {did_you_mean(frame, robot.user_frames())}")
         allowed = KIND_AXES[kind]
         axes = rd.get(node, "axes", path, list(allowed))
-        if not isinstance(axes, list) or not axes or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
-            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {axes!r}")
+        if not isinstance(axes, list) or not axes or not all(isinstance(a, str) for a in axes) \
+                or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
+            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {short(axes)}")
         rows = sorted(AXES[a] for a in axes)
         npos = sum(r < 3 for r in rows)
         ref_dim = npos + (3 if any(r >= 3 for r in rows) else 0)

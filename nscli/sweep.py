@@ -360,6 +360,18 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
     fixed_raw = raw.get("set") or {}
     if not isinstance(fixed_raw, dict):
         raise SweepError(where, "set", "must be a mapping KEY: value")
+    for key, ok, what in (("variations", lambda x: isinstance(x, list), "a list of {key, uniform|gaussian}"),
+                          ("methods", lambda x: isinstance(x, str) or (isinstance(x, list) and all(isinstance(m, str) for m in x)),
+                           "a list of method names"),
+                          ("seed", lambda x: isinstance(x, int) and not isinstance(x, bool), "an integer"),
+                          ("figures", lambda x: isinstance(x, dict), "a mapping with `metrics` and/or `curves`")):
+        if raw.get(key) is not None and not ok(raw[key]):
+            raise SweepError(where, key, f"must be {what}, got {short(raw[key])}")
+    figs = raw.get("figures") or {}
+    for key, what in (("metrics", "a list of metric names or patterns"), ("curves", "a list of {name, x, y, ...}")):
+        v = figs.get(key)
+        if v is not None and not (isinstance(v, list) and (key == "curves" or all(isinstance(m, str) for m in v))):
+            raise SweepError(where, f"figures.{key}", f"must be {what}, got {short(v)}")
     variations = []
     for i, v in enumerate(raw.get("variations") or []):
         if not isinstance(v, dict) or "key" not in v or len({"uniform", "gaussian"} & set(v)) != 1:

@@ -516,3 +516,26 @@ def test_short_quotes_a_prefix():
     assert len(short("x" * 10 ** 6)) < 80
     assert len(short(list(range(10 ** 5)))) < 80
     assert math.isfinite(len(short({"a": [1] * 1000})))
+
+
+def test_readme_states_the_limits_of_the_code():
+    from nscli import sanity, sweep
+
+    text = (ROOT / "README.md").read_text()
+    for value in (loading.MAX_FILE_BYTES, loading.MAX_NODES, loading.MAX_EXPANDED_CHARS, sanity.MAX_STEPS):
+        assert f"| {value} " in text, value
+    assert f"| {loading.MAX_DEPTH} levels |" in text and f"| {loading.MAX_LIST} |" in text
+    assert f"| {loading.MAX_INT_DIGITS} |" in text and f"| {sweep.MAX_RANGE} / {sweep.MAX_RUNS} |" in text
+    assert f"h > {accuracy.H_COARSE}" in text
+    from nscli.runner import ERROR_BOUND
+
+    assert f"exceeds {ERROR_BOUND:g} (1 + its initial error" in text
+
+
+@pytest.mark.parametrize("name, h", [("panda_table", 0.745), ("panda_task_switch", 0.597),
+                                     ("planar4_priority_swap", 0.614)])
+def test_readme_finding_coarse_shipped_scenarios(name, h):
+    from nscli.scenario import load_scenario
+
+    est = load_scenario(SCEN / f"{name}.yaml").accuracy
+    assert est.status == "coarse" and est.rho < 1 and round(est.h, 3) == h

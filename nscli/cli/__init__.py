@@ -37,6 +37,7 @@ class Group(click.Group):
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
         ctx.meta[ARGV] = list(args)  # for the internal-error message (click consumes them)
+        loading.forget_files_read()
         return super().parse_args(ctx, args)
 
     def invoke(self, ctx: click.Context):

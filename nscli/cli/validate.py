@@ -9,7 +9,7 @@ import click
 from ..check import is_suite_file, load_suite
 from ..errors import NscliError
 from ..scenario import load_scenario
-from .options import scenario_args
+from .options import accuracy_warnings, scenario_args
 
 
 @click.command("validate")
@@ -23,10 +23,15 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
     Example:
       nscli validate scenarios/*.yaml
     """
+    from ..sweep import is_sweep_file
+
     bad = 0
     for p in scenarios:
         if is_suite_file(p):  # a suite of `nscli check`: its file and every scenario it names
             bad += _validate_suite(p)
+            continue
+        if is_sweep_file(p):  # a sweep file: its design, its plan, each scenario with the sweep's `set`
+            bad += _validate_sweep(p)
             continue
         try:
             sc = load_scenario(p)
@@ -36,8 +41,24 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
             continue
         levels = ", ".join(f"{t.name} ({t.kind})" for t in sc.tasks)
         click.echo(f"ok       {p}: {sc.robot.name}, {sc.sim.steps} steps, {sc.method}; levels: {levels}")
+        accuracy_warnings([sc])
     if bad:
         raise click.ClickException(f"{bad} of {len(scenarios)} file(s) invalid")
+
+
+def _validate_sweep(p: Path) -> int:
+    from ..sweep import load_sweep_file, plan
+
+    try:
+        design = load_sweep_file(p)
+        runs = plan(design)
+        for f in design.scenarios:
+            load_scenario(f, dict(design.fixed))
+    except NscliError as exc:
+        click.echo(f"invalid  {exc}", err=True)
+        return 1
+    click.echo(f"ok       {p}: sweep of {len(runs)} runs over {len(design.scenarios)} scenario(s)")
+    return 0
 
 
 def _validate_suite(p: Path) -> int:
