@@ -129,6 +129,9 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
         raise KeyboardInterrupt
 
     root = sw.sweep_root(out, design)
+    from ..writing import check_output
+
+    check_output(root)  # writable, not below a file: before anything runs
     try:
         signal.signal(signal.SIGTERM, on_term)
         with bar:
