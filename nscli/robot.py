@@ -186,6 +186,8 @@ def _check_types(path: Path, raw: dict) -> None:
     if isinstance(coll, dict) and not isinstance(coll.get("bodies") or [], list):
         raise ScenarioError(str(path), "collision.bodies", "must be a list of {link, sphere|capsule} bodies")
     for i, b in enumerate(coll.get("bodies") or [] if isinstance(coll, dict) else []):
+        if not isinstance(b, dict) or not isinstance(b.get("link"), str):
+            raise ScenarioError(str(path), f"collision.bodies[{i}]", "must be a mapping {link, sphere|capsule, name}")
         for kind, need, opt in (("sphere", ("radius",), ("center",)), ("capsule", ("p0", "p1", "radius"), ())):
             if not isinstance(b, dict) or kind not in b:
                 continue

@@ -184,7 +184,7 @@ def plan_cases(n: int, seed: int) -> list[tuple[str, str, int]]:
     """(kind, file, case seed): scenarios 55 %, robots 20 %, sweep file 15 %, suite 10 %."""
     rng = random.Random(seed)
     out = []
-    for i in range(n):
+    for _i in range(n):
         u = rng.random()
         if u < 0.55:
             kind, f = "scenario", rng.choices(list(SCENARIOS), weights=list(SCENARIOS.values()))[0]

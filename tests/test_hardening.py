@@ -519,7 +519,8 @@ def test_short_quotes_a_prefix():
 
 
 def test_readme_states_the_limits_of_the_code():
-    from nscli import sanity, sweep
+    from nscli import sanity
+    from nscli.sweep import values as sweep
 
     text = (ROOT / "README.md").read_text()
     for value in (loading.MAX_FILE_BYTES, loading.MAX_NODES, loading.MAX_EXPANDED_CHARS, sanity.MAX_STEPS):
