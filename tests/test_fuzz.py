@@ -9,7 +9,7 @@ robot), and every eighth light scenario also ``nscli run --duration 0.02``, in p
 in a copy of the project, and asserts:
 
 - the exit status is 0, 1, 2 or 3;
-- no traceback, and no exception escaped the CLI boundary;
+- no traceback, no exception escaped the CLI boundary, no "internal error" message;
 - nothing is written outside --out (the copy of the project is unchanged);
 - nothing is written at all for exit 1 or 2.
 
@@ -246,6 +246,7 @@ def test_fuzz_cli_inputs(project):
             assert r.exit_code in (0, 1, 2, 3), what
             assert r.exception is None or isinstance(r.exception, SystemExit), what + repr(r.exception)
             assert "Traceback" not in r.output, what
+            assert "internal error" not in r.output, what  # every bad input gets its own message
             assert snapshot(project, out, src) == before, what  # nothing written outside --out
             if r.exit_code in (1, 2):
                 assert not out.exists(), what  # nothing written at all

@@ -12,10 +12,11 @@ from ..recording import COMPARE_RERUN_FILE, RunData
 from ..results import atomic_write, run_dir, write_run
 from ..scenario import load_scenario
 from . import report
-from .export import check_single, export_run, file_option, target
+from .export import check_single, earlier_recordings, export_run, file_option, target
 from .options import accuracy_warnings, allow_coarse_option, duration_option, out_option, parse_methods, preflight
 from .progress import RunProgress
 from .run import EXIT_DIVERGED, overrides
+
 
 @click.command("compare")
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
@@ -56,8 +57,9 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
         for sc in loaded:
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
+            earlier = earlier_recordings(folder, None, mcap)
             _, _, doc = write_run(res, folder)
-            for line in export_run(res, doc, folder, None, mcap, prog):
+            for line in export_run(res, doc, folder, None, mcap, prog, earlier):
                 con.print(line)
             f = flatten(doc["metrics"])
             f.update({f"timing.{k}": v for k, v in doc["timing"].items()})

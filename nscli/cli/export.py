@@ -48,13 +48,23 @@ def check_single(value: str | None, name: str, runs: int) -> None:
                                f"(each run writes its own beside its metrics.json)")
 
 
-def export_run(res, doc: dict, folder: Path, rerun: str | None, mcap: str | None, prog) -> list[str]:
-    """Write the requested exports of one run; returns 'wrote ...' lines with their times."""
+def earlier_recordings(folder: Path, rerun: str | None, mcap: str | None) -> list[Path]:
+    """The recordings in a run folder that this run does not write again (before the folder is
+    replaced by the run's, nscli.writing.replace_folder, which takes them away)."""
+    keep = {p.resolve() for p in (target(rerun, folder, RERUN_FILE), target(mcap, folder, MCAP_FILE)) if p is not None}
+    return [p for p in (Path(folder) / RERUN_FILE, Path(folder) / MCAP_FILE) if p.is_file() and p.resolve() not in keep]
+
+
+def export_run(res, doc: dict, folder: Path, rerun: str | None, mcap: str | None, prog,
+               earlier: list[Path] = ()) -> list[str]:
+    """Write the requested exports of one run; returns 'wrote ...' lines with their times.
+    ``earlier``: recordings of an earlier run that went with the old folder (reported as removed)."""
     from ..recording.artifacts import remove_stale
 
     lines: list[str] = []
     keep = {p for p in (target(rerun, folder, RERUN_FILE), target(mcap, folder, MCAP_FILE)) if p is not None}
-    for p in remove_stale(folder, keep):  # an earlier run's recordings must not sit beside this run's metrics
+    gone = list(earlier) + [p for p in remove_stale(folder, keep) if p not in earlier]
+    for p in gone:  # an earlier run's recordings must not sit beside this run's metrics
         lines.append(f"removed {p} (written by an earlier run)")
     if rerun is None and mcap is None:
         return lines

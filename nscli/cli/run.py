@@ -10,7 +10,7 @@ from ..jobs import method_override
 from ..results import run_dir, write_run
 from ..scenario import load_scenario
 from . import report
-from .export import check_single, export_run, mcap_option, rerun_option
+from .export import check_single, earlier_recordings, export_run, mcap_option, rerun_option
 from .options import (
     accuracy_warnings,
     allow_coarse_option,
@@ -73,8 +73,9 @@ def run_cmd(scenarios: tuple[Path, ...], method: str | None, out: Path, duration
         for sc in loaded:
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
+            earlier = earlier_recordings(folder, rerun, mcap)
             mpath, tpath, doc = write_run(res, folder)
-            extra = export_run(res, doc, folder, rerun, mcap, prog)
+            extra = export_run(res, doc, folder, rerun, mcap, prog, earlier)
             con.print(report.run_table(doc))
             con.print(f"wrote {mpath} and {tpath.name}")
             for line in extra:
