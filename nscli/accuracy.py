@@ -84,13 +84,15 @@ def linear_model(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from .state import State
 
     n = sc.robot.nv
-    state = State(sc.robot, np.array(sc.sim.gravity))
+    state = State(sc.robot, np.array(sc.sim.gravity), kernels=getattr(sc, "kernels", "compiled"))
     state.update(0.0, np.array(sc.q0, dtype=float), np.zeros(n))
     Kq, Dq = np.zeros((n, n)), np.zeros((n, n))
     for task in sc.tasks:
+        if getattr(task, "K", None) is None or getattr(task, "D", None) is None:
+            continue  # a plugin task without diagonal gains: not part of the estimate
         J = np.asarray(task.evaluate(state).J, dtype=float).reshape(-1, n)
-        K = np.broadcast_to(np.asarray(task.K, dtype=float), (J.shape[0],))  # type: ignore[attr-defined]
-        D = np.broadcast_to(np.asarray(task.D, dtype=float), (J.shape[0],))  # type: ignore[attr-defined]
+        K = np.broadcast_to(np.asarray(task.K, dtype=float), (J.shape[0],))
+        D = np.broadcast_to(np.asarray(task.D, dtype=float), (J.shape[0],))
         Kq += J.T @ (K[:, None] * J)
         Dq += J.T @ (D[:, None] * J)
     return np.array(state.M, dtype=float), Kq, Dq

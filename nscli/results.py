@@ -76,7 +76,7 @@ def timeseries_frame(res: RunResult) -> pd.DataFrame:
         cols[f"activation_min.{task.name}"] = s.act_min[:, i]
         if task.is_constraint:
             cols[f"z.{task.name}"] = s.z[:, i]
-            if task.kind in ("collision", "self_collision"):
+            if task.reports_distance:
                 cols[f"distance.{task.name}"] = s.distance[:, i]
                 for w, side in enumerate(("robot", "other")):
                     for c, ax in enumerate("xyz"):
@@ -141,7 +141,7 @@ def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes) -> tuple[
 def estimated_bytes(sc) -> int:
     """An upper bound of a run's files: 8 bytes per value of the time series plus 256 kB."""
     n, r = sc.robot.nv, len(sc.tasks)
-    columns = 3 + 5 * n + r * (2 * n + 9) + 7 * sum(t.kind in ("collision", "self_collision") for t in sc.tasks)
+    columns = 3 + 5 * n + r * (2 * n + 9) + 7 * sum(bool(getattr(t, "reports_distance", False)) for t in sc.tasks)
     return 8 * columns * (sc.sim.steps + 1) + (256 << 10)
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import base64
 import json
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -42,7 +42,7 @@ ZERO_DURATION = {"sec": 0, "nsec": 0}
 MESH_BUDGET = 16_000_000
 
 
-@lru_cache(maxsize=None)
+@cache
 def official_schema(name: str) -> str:
     """The official JSON schema text of ``foxglove.<Name>`` (shipped verbatim)."""
     file = name.split(".", 1)[1] + ".json"
