@@ -505,9 +505,9 @@ def test_directory_as_scenario_and_empty_choices(tmp_path):
 
 
 def test_list_scenarios_outside_a_project(tmp_path):
-    r = invoke("list", "scenarios", cwd=tmp_path)
+    r = invoke("list", "scenarios", cwd=tmp_path)  # the shipped ones, said so (not "no scenario files")
     clean(r)
-    assert r.exit_code == 1 and "--dir" in r.output
+    assert r.exit_code == 0 and "shipped with nscli" in r.output and "no scenario files" not in r.output, r.output
 
 
 def test_short_quotes_a_prefix():

@@ -13,13 +13,21 @@ from ..results import atomic_write, run_dir, write_run
 from ..scenario import load_scenario
 from . import report
 from .export import check_single, earlier_recordings, export_run, file_option, target
-from .options import accuracy_warnings, allow_coarse_option, duration_option, out_option, parse_methods, preflight
+from .options import (
+    accuracy_warnings,
+    allow_coarse_option,
+    duration_option,
+    out_option,
+    parse_methods,
+    preflight,
+    scenario_arg,
+)
 from .progress import RunProgress
 from .run import EXIT_DIVERGED, overrides
 
 
 @click.command("compare")
-@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@scenario_arg
 @click.option("--methods", callback=parse_methods, default=None,
               help="Comma-separated methods; the first is the reference of the ratios. [default: all]")
 @out_option
