@@ -19,7 +19,7 @@ the linearization: ``rho > 1`` means the *discretization* grows where the model 
 
 The rule (README, "Time step and accuracy"):
 
-- ``unstable``: rho > 1 + 1e-9;
+- ``unstable``: rho > 1 + 1e-6 (:data:`RHO_TOL`);
 - ``coarse``: h > :data:`H_COARSE` = 0.5, fewer than 4 pi = 12.6 steps per period of the
   fastest mode: semi-implicit Euler's frequency error is h^2/24 = 1 % there and the
   per-step error of a damped mode's decay, |(1 - h) - e^{-h}|, 11 % of e^{-h};
@@ -44,8 +44,11 @@ if TYPE_CHECKING:
 
 #: the largest fastest-mode angle per step that counts as accurate (see the module doc)
 H_COARSE = 0.5
-#: spectral radius above 1 by more than this: the discrete loop grows
-RHO_TOL = 1e-9
+#: spectral radius above 1 by more than this: the discrete loop grows. A direction with
+#: neither stiffness nor damping is a defective eigenvalue 1 of the step (a Jordan block),
+#: which LAPACK computes only to about sqrt(eps) = 1.5e-8 times the conditioning; 1e-6 is
+#: above that, and a genuinely unstable step is far above it (undamped, h = 2.01: rho = 1.221)
+RHO_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -75,7 +78,7 @@ class Accuracy:
         return (f"sim.dt = {self.dt:g} s is {what} for this scenario: its fastest closed-loop mode at q0 "
                 f"(|lambda| = {self.fastest_mode:.4g} 1/s, from the stiffness and damping of every level through "
                 f"M^-1) gives h = |lambda| dt = {self.h:.3g} per step (accurate: h <= {self.h_limit:g}), and the "
-                f"linearized step's spectral radius is {self.rho:.6g}{' > 1' if self.status == 'unstable' else ''}; "
+                f"linearized step's spectral radius is {self.rho:.9g}{' > 1' if self.status == 'unstable' else ''}; "
                 f"dt <= {self.dt_ok:.3g} s would be accurate")
 
 

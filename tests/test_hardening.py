@@ -177,6 +177,11 @@ def test_accuracy_estimate_against_the_closed_form():
     assert above.rho > 1 and above.status == "unstable"
     fine = accuracy.estimate(np.eye(1), np.array([[w * w]]), np.zeros((1, 1)), 0.4 / w)
     assert fine.status == "ok"
+    assert above.rho == pytest.approx(float(np.max(np.abs(np.roots([1, -(2 - 2.01 ** 2), 1])))), rel=1e-9)  # closed form
+    # a direction with neither stiffness nor damping (a Jordan block at 1) is not "unstable"
+    M = np.diag([1.0, 0.01])
+    free = accuracy.estimate(M, np.diag([w * w * 0.2, 0.0]), np.diag([0.0, 0.0]), 0.4 / w)
+    assert free.status == "ok" and free.rho < 1 + accuracy.RHO_TOL
 
 
 def test_coarse_dt_is_refused_unless_allowed(tmp_path):
