@@ -1,13 +1,15 @@
 r"""Is the time step fine enough for the scenario? An estimate of the closed loop's fastest mode.
 
 Linearized at the initial posture q0 (at rest), every level is a spring-damper on its
-coordinates, so the robot near q0 behaves as
+coordinates whose torque the hierarchy projects, so the robot near q0 behaves as
 
-.. math::  M \ddot q + D_q \dot q + K_q q = 0,\quad K_q = \sum_i J_i^T K_i J_i,\quad D_q = \sum_i J_i^T D_i J_i
+.. math::  M \ddot q + D_q \dot q + K_q q = 0,\quad K_q = \sum_i P_i J_i^T K_i J_i,\quad D_q = \sum_i P_i J_i^T D_i J_i
 
-over all levels, unilateral constraints included (their springs act once they engage).
-The projections only remove parts of K_q and D_q, so this over-estimates the speed of the
-fastest mode (conservative). Its eigenvalues are those of
+over all levels, unilateral constraints included (their springs act once they engage),
+with P_i = I - J^T (J W J^T)^+ J W the torque projector of the regular levels above i
+fully active (J their stacked Jacobians; W = M^-1 for ``weighting: dynamic``, I for
+``identity``). Engaged constraints would lock more; leaving them out of P_i keeps the
+estimate on the fast side. Its eigenvalues are those of
 A = [[0, I], [-M^{-1} K_q, -M^{-1} D_q]]; ``h = max |lambda| dt`` is the fastest mode's
 angle per step.
 
@@ -83,22 +85,31 @@ class Accuracy:
 
 
 def linear_model(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """M, K_q and D_q at q0 (at rest, t = 0)."""
+    """M, K_q and D_q at q0 (at rest, t = 0), each level's spring-damper projected as the
+    hierarchy projects its torque with all regular levels fully active."""
     from .state import State
 
     n = sc.robot.nv
     state = State(sc.robot, np.array(sc.sim.gravity), kernels=getattr(sc, "kernels", "compiled"))
     state.update(0.0, np.array(sc.q0, dtype=float), np.zeros(n))
+    M = np.array(state.M, dtype=float)
+    W = np.linalg.inv(M) if getattr(sc.projector, "weighting", "dynamic") == "dynamic" else np.eye(n)
     Kq, Dq = np.zeros((n, n)), np.zeros((n, n))
-    for task in sc.tasks:
+    above = np.zeros((0, n))  # Jacobians of the regular levels above (constraints lock nothing at rest)
+    levels = list(getattr(sc, "levels", []) or range(len(sc.tasks)))
+    for i, task in enumerate(sc.tasks):
         if getattr(task, "K", None) is None or getattr(task, "D", None) is None:
             continue  # a plugin task without diagonal gains: not part of the estimate
         J = np.asarray(task.evaluate(state).J, dtype=float).reshape(-1, n)
         K = np.broadcast_to(np.asarray(task.K, dtype=float), (J.shape[0],))
         D = np.broadcast_to(np.asarray(task.D, dtype=float), (J.shape[0],))
-        Kq += J.T @ (K[:, None] * J)
-        Dq += J.T @ (D[:, None] * J)
-    return np.array(state.M, dtype=float), Kq, Dq
+        higher = [j for j in range(i) if levels[j] < levels[i] and not sc.tasks[j].is_constraint]
+        Jbar = np.vstack([np.asarray(sc.tasks[j].evaluate(state).J, dtype=float).reshape(-1, n) for j in higher]) \
+            if higher else above
+        P = np.eye(n) - Jbar.T @ np.linalg.pinv(Jbar @ W @ Jbar.T, rcond=1e-10) @ Jbar @ W if len(Jbar) else np.eye(n)
+        Kq += P @ J.T @ (K[:, None] * J)
+        Dq += P @ J.T @ (D[:, None] * J)
+    return M, Kq, Dq
 
 
 def estimate(M: np.ndarray, Kq: np.ndarray, Dq: np.ndarray, dt: float) -> Accuracy:

@@ -538,10 +538,11 @@ def test_readme_states_the_limits_of_the_code():
     assert f"exceeds {ERROR_BOUND:g} (1 + its initial error" in text
 
 
-@pytest.mark.parametrize("name, h", [("panda_table", 0.745), ("panda_task_switch", 0.597),
-                                     ("planar4_priority_swap", 0.614)])
-def test_readme_finding_coarse_shipped_scenarios(name, h):
+def test_shipped_scenarios_are_accurate_at_their_step():
     from nscli.scenario import load_scenario
 
-    est = load_scenario(SCEN / f"{name}.yaml").accuracy
-    assert est.status == "coarse" and est.rho < 1 and round(est.h, 3) == h
+    for f in sorted(SCEN.glob("*.yaml")):
+        if f.name == "suite.yaml":
+            continue
+        est = load_scenario(f).accuracy
+        assert est.status == "ok" and est.rho < 1, (f.name, est)

@@ -41,7 +41,6 @@ from ..world import Obstacle
 from .base import Context, TaskEval, UnilateralConstraint
 from .distance_plan import Plan, PlanData
 
-
 WITNESS_BAND = 0.01  # default delta [m] of the smooth witnesses (nscli.geometry.blend): bias <= delta/4
 
 
