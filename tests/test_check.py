@@ -101,7 +101,8 @@ def test_every_metric_has_a_direction():
     keys = set(re.findall(r'(?:out|L)\["(\w+)"\]', src)) | set(re.findall(r'"(\w+)":', src))
     unknown = keys - set(chk.DIRECTIONS) - set(chk.TIMING) - {"diverged_at", "diverged_reason", "levels", "events", "method"}
     assert not unknown, f"add to nscli.check.DIRECTIONS: {sorted(unknown)}"
-    fake = SimpleNamespace(series=SimpleNamespace(step_ns=np.array([1000, 2000]), t=np.zeros(2)),
+    fake = SimpleNamespace(series=SimpleNamespace(step_ns=np.array([1000, 2000]), t=np.zeros(2),
+                                                  phase_ns=np.ones((2, 8), dtype=np.int64)),
                            scenario=SimpleNamespace(sim=SimpleNamespace(dt=0.001)), wall_s=1.0)
     assert set(metrics.timing(fake)) == set(chk.TIMING)
 

@@ -7,6 +7,7 @@ Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 
@@ -14,20 +15,31 @@ import click
 
 from .. import __version__, loading
 from ..errors import NscliError, short
-from .bench import bench_cmd
-from .check import check_cmd
-from .compare import compare_cmd
-from .init import init_cmd
-from .listing import list_cmd
-from .plot import plot_cmd
-from .report_page import report_cmd
-from .run import run_cmd
-from .sweep import sweep_cmd
-from .validate import validate_cmd
-from .view import view_cmd
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}
 ARGV = "nscli.argv"
+
+#: command -> (module of nscli.cli, attribute, the first paragraph of its help). A command's
+#: module (and the simulation stack it pulls in: Pinocchio, numba, PyBullet, pandas, ...) is
+#: imported only when that command runs, so ``nscli --help`` and ``--version`` stay light;
+#: tests/test_cli.py checks that the help here is the command's own.
+COMMANDS = {
+    "bench": ("bench", "bench_cmd", "Time the nscli control step against the floor loop (PyBullet step + state read + "
+                                    "Pinocchio terms + gravity PD), interleaved in one process."),
+    "check": ("check", "check_cmd", "Run a SUITE of scenarios x methods and compare their metrics with stored baselines."),
+    "compare": ("compare", "compare_cmd", "Run SCENARIO under each method and print the metrics side by side."),
+    "init": ("init", "init_cmd", "Start your own scenarios or suite from the shipped ones."),
+    "list": ("listing", "list_cmd", "List robots (with joints and frames), scenarios, methods or task kinds "
+                                   "(plugins included)."),
+    "plot": ("plot", "plot_cmd", "Write paper-style figures (PNG and SVG) of RUN_DIR folders written by `nscli run`."),
+    "report": ("report_page", "report_cmd", "Write one self-contained HTML page (no network needed) from "
+                                            "RESULTS_DIR... ."),
+    "run": ("run", "run_cmd", "Simulate SCENARIO files and write metrics.json + timeseries.parquet."),
+    "sweep": ("sweep", "sweep_cmd", "Run every combination of --grid values x methods x seeds over SCENARIO files."),
+    "validate": ("validate", "validate_cmd", "Check SCENARIO files: keys, values, robot, frames, joints. "
+                                             "Nothing is simulated."),
+    "view": ("view", "view_cmd", "Open the rerun recording of RUN_DIR (or FILE, .rrd or .mcap) in the rerun viewer."),
+}
 
 
 class Group(click.Group):
@@ -35,12 +47,37 @@ class Group(click.Group):
     traceback. :class:`~nscli.errors.NscliError` (bad input) prints its message; an
     OSError names the file and the system's reason; anything else is an internal error,
     reported with the command's input files and a request for a bug report
-    (``NSCLI_DEBUG=1`` shows the traceback instead)."""
+    (``NSCLI_DEBUG=1`` shows the traceback instead). Imports a command's module when the
+    command is used (:data:`COMMANDS`)."""
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
         ctx.meta[ARGV] = list(args)  # for the internal-error message (click consumes them)
         loading.forget_files_read()
         return super().parse_args(ctx, args)
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(self.commands) | set(COMMANDS))
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name not in self.commands and name in COMMANDS:
+            module, attr, _ = COMMANDS[name]
+            self.add_command(getattr(importlib.import_module(f"{__name__}.{module}"), attr), name)
+        return self.commands.get(name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """click's listing, from :data:`COMMANDS` for the commands not imported yet."""
+        names = self.list_commands(ctx)
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            cmd = self.commands.get(name)
+            if cmd is not None:
+                if not cmd.hidden:
+                    rows.append((name, cmd.get_short_help_str(limit)))
+            else:
+                rows.append((name, click.utils.make_default_short_help(COMMANDS[name][2], limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -54,10 +91,16 @@ class Group(click.Group):
                 raise
             raise click.ClickException(boundary_message(exc, ctx)) from None
 
+    def resolve_command(self, ctx: click.Context, args: list[str]):
+        name, cmd, rest = super().resolve_command(ctx, args)
+        if name in SIMULATING and not {"-h", "--help"} & set(rest):
+            _compile_notice()
+        return name, cmd, rest
+
 
 def boundary_message(exc: BaseException, ctx: click.Context | None = None) -> str:
     """The one paragraph for an exception that is not an NscliError."""
-    if isinstance(exc, OSError) and not isinstance(exc, (BrokenPipeError,)) and exc.errno is not None:
+    if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError) and exc.errno is not None:
         where = exc.filename or "the output"
         return f"{_printable(str(where))}: {exc.strerror or exc} (nothing more was written)"
     if isinstance(exc, ValueError) and "null byte" in str(exc):  # os.stat of a path with NUL (click.Path)
@@ -75,7 +118,7 @@ def _printable(text: str) -> str:
 
 
 def _inputs(ctx: click.Context | None) -> str:
-    """' while reading/running <files>' from the command line's existing files."""
+    """' (input: <files>)' from the command line's existing files and the files read."""
     args = list(ctx.meta.get(ARGV, ())) if ctx is not None else list(sys.argv[1:])
     files = []
     for a in args:
@@ -86,12 +129,6 @@ def _inputs(ctx: click.Context | None) -> str:
             pass
     files += [f for f in loading.files_read() if f not in files]
     return f" (input: {', '.join(files[:6])}{', ...' if len(files) > 6 else ''})" if files else ""
-
-    def resolve_command(self, ctx: click.Context, args: list[str]):
-        name, cmd, rest = super().resolve_command(ctx, args)
-        if name in SIMULATING and not {"-h", "--help"} & set(rest):
-            _compile_notice()
-        return name, cmd, rest
 
 
 #: commands that run simulations (the first one on a fresh install compiles the kernels)
@@ -123,13 +160,6 @@ def main() -> None:
       nscli compare scenarios/planar3_singularity.yaml
     """
 
-
-for cmd in (run_cmd, compare_cmd, validate_cmd, list_cmd, init_cmd, plot_cmd, view_cmd):
-    main.add_command(cmd)
-main.add_command(sweep_cmd)
-main.add_command(check_cmd)
-main.add_command(bench_cmd)
-main.add_command(report_cmd)
 
 
 def entry() -> None:  # pragma: no cover - console script
