@@ -36,6 +36,7 @@ def files(tmp_path_factory):
     (d / "invalid.yaml").write_text(yaml.safe_dump(bad))
     div = yaml.safe_load(SLIDER.read_text())
     div["tasks"][1]["stiffness"] = 1e8  # explicit integration at 1 ms is unstable
+    div["sim"]["allow_coarse"] = True  # else refused at load as numerically unstable (nscli.accuracy)
     div["sim"]["torque_limits"] = False
     (d / "diverges.yaml").write_text(yaml.safe_dump(div))
     return d
@@ -97,7 +98,7 @@ def test_sweep_exit_codes(files, tmp_path):
     base = ("--methods", "continuous", "--workers", "1", "--no-figures", *SHORT)
     r = invoke("sweep", SLIDER, "--grid", "tasks.pull.stiffness=10,20", *base, "--out", tmp_path / "ok")
     assert r.exit_code == 0, r.output
-    r = invoke("sweep", SLIDER, "--grid", "tasks.pull.stiffness=20,1e8", "--set", "sim.torque_limits=false",
+    r = invoke("sweep", SLIDER, "--grid", "tasks.pull.stiffness=20,1e8", "--set", "sim.torque_limits=false", "--set", "sim.allow_coarse=true",
                *base, "--out", tmp_path / "div")
     assert r.exit_code == 3, r.output  # one run diverged, the other is kept
     table = (tmp_path / "div").rglob("table.csv")
@@ -105,7 +106,7 @@ def test_sweep_exit_codes(files, tmp_path):
     r = invoke("sweep", SLIDER, "--grid", "sim.dtt=0.1,0.2", *base, "--out", tmp_path / "fail")
     assert r.exit_code == 1, r.output
     # ok, diverged and failed (a stiffness that is not a number) in one sweep: 1 wins
-    r = invoke("sweep", SLIDER, "--grid", "tasks.pull.stiffness=20,1e8,soft", "--set", "sim.torque_limits=false",
+    r = invoke("sweep", SLIDER, "--grid", "tasks.pull.stiffness=20,1e8,soft", "--set", "sim.torque_limits=false", "--set", "sim.allow_coarse=true",
                *base, "--out", tmp_path / "both")
     assert r.exit_code == 1, r.output
     # a malformed --grid is reported as an error (1) with its option named, before any run

@@ -23,14 +23,12 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
     Example:
       nscli validate scenarios/*.yaml
     """
-    from ..sweep import is_sweep_file
-
     bad = 0
     for p in scenarios:
         if is_suite_file(p):  # a suite of `nscli check`: its file and every scenario it names
             bad += _validate_suite(p)
             continue
-        if is_sweep_file(p):  # a sweep file: its design, its plan, each scenario with the sweep's `set`
+        if _is_sweep_file(p):  # a sweep file: its design, its plan, each scenario with the sweep's `set`
             bad += _validate_sweep(p)
             continue
         try:
@@ -44,6 +42,14 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
         accuracy_warnings([sc])
     if bad:
         raise click.ClickException(f"{bad} of {len(scenarios)} file(s) invalid")
+
+
+def _is_sweep_file(p: Path) -> bool:
+    """A mapping with a `sweep:` key (nscli.sweep is imported only for such files: it pulls in pandas)."""
+    from ..loading import peek_yaml
+
+    raw = peek_yaml(p)
+    return isinstance(raw, dict) and "sweep" in raw
 
 
 def _validate_sweep(p: Path) -> int:
