@@ -2,7 +2,8 @@
 
 Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
 3 a run diverged;
-4 `check`: a metric regressed or an expectation is broken; 5 `check`: a run could not run.
+4 `check`: a metric regressed or an expectation is broken; 5 `check`: a run could not run;
+141 the output pipe was closed (`nscli ... | head -1`), quietly.
 """
 
 from __future__ import annotations
@@ -86,6 +87,10 @@ class Group(click.Group):
             raise
         except NscliError as exc:
             raise click.ClickException(str(exc)) from None
+        except BrokenPipeError:  # the reader went away (`nscli ... | head -1`): quietly, 141
+            from .streams import exit_on_broken_pipe
+
+            exit_on_broken_pipe()
         except Exception as exc:
             if os.environ.get("NSCLI_DEBUG"):
                 raise
@@ -159,7 +164,6 @@ def main() -> None:
       nscli run scenarios/planar4_sim1.yaml
       nscli compare scenarios/planar3_singularity.yaml
     """
-
 
 
 def entry() -> None:  # pragma: no cover - console script
