@@ -31,10 +31,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from . import __version__
-from .errors import NscliError, did_you_mean
+from .errors import NscliError, did_you_mean, short
 from .jobs import (
     FAILED,
     Engine,
@@ -48,6 +46,7 @@ from .jobs import (
     run_ordered,
 )
 from .jobs import execute as execute_job
+from .loading import peek_yaml, read_yaml
 from .metrics import flatten
 
 SUITE_SCHEMA = 1
@@ -313,10 +312,7 @@ class Suite:
 
 def is_suite_file(path: str | Path) -> bool:
     """Whether ``path`` is a YAML mapping with a top-level ``suite`` key."""
-    try:
-        raw = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError):
-        return False
+    raw = peek_yaml(path)
     return isinstance(raw, dict) and "suite" in raw
 
 
@@ -333,16 +329,7 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
 
     path = Path(path)
     f = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SuiteError(f, "", f"cannot read the suite file: {exc.strerror or exc}") from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise SuiteError(f, "", f"not valid YAML: {where}{getattr(exc, 'problem', exc)}") from exc
+    raw = read_yaml(path, SuiteError, "suite file")
     top = _mapping(f, raw, "", SUITE_KEYS)
     if "suite" not in top:
         raise SuiteError(f, "suite", "is required (the suite schema version, 1); is this a scenario file?")
@@ -379,11 +366,13 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
         if rid is None:
             rid = sc.name if sc is not None else sfile.stem
         if not isinstance(rid, str) or not _ID.match(rid):
-            raise SuiteError(f, f"{p}.name", f"must be a folder name (letters, digits, _ . -), got {rid!r}")
+            raise SuiteError(f, f"{p}.name", f"must be a folder name (letters, digits, _ . -), got {short(rid)}")
         methods = node.get("methods")
         if methods is None:
             methods = {m: None for m in shipped_methods()}
         elif isinstance(methods, list):
+            if not all(isinstance(m, str) for m in methods):
+                raise SuiteError(f, f"{p}.methods", f"must be a list of method names, got {short(methods)}")
             methods = {m: None for m in methods}
         if not isinstance(methods, dict) or not methods:
             raise SuiteError(f, f"{p}.methods", "must be a list of methods or a mapping method -> {expect, tolerances}")
@@ -430,7 +419,7 @@ def _layer(f: str, node: Any, path: str) -> Layer:
         for k in ("rel", "abs"):
             v = spec.get(k)
             if k in spec and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0):
-                raise SuiteError(f, f"{p}.{k}", f"must be a number >= 0, got {v!r}")
+                raise SuiteError(f, f"{p}.{k}", f"must be a number >= 0, got {short(v)}")
         if "direction" in spec and spec["direction"] not in ("lower", "higher", "either"):
             raise SuiteError(f, f"{p}.direction", f"{spec['direction']!r}: choose lower, higher or either")
         if "ignore" in spec and not isinstance(spec["ignore"], bool):
@@ -454,7 +443,12 @@ def _expectations(f: str, node: Any, path: str, sc: Any) -> tuple[Expectation, .
             raise SuiteError(f, p, f"give at least one of {', '.join(OPS)}")
         for op, value in claim.items():
             if op in ("lt", "le", "gt", "ge") and (isinstance(value, bool) or not isinstance(value, (int, float))):
-                raise SuiteError(f, f"{p}.{op}", f"must be a number, got {value!r}")
+                raise SuiteError(f, f"{p}.{op}", f"must be a number, got {short(value)}")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise SuiteError(f, f"{p}.{op}", f"must be a finite number, got {value!r} (a claim against "
+                                 "nan or infinity never means anything)")
+            if not (value is None or isinstance(value, (bool, int, float))):
+                raise SuiteError(f, f"{p}.{op}", f"must be a number, true/false or null, got {short(value)}")
             out.append(Expectation(str(metric), op, value))
     return tuple(out)
 
@@ -540,6 +534,42 @@ def read_baseline(path: Path, spec: RunSpec | None = None) -> dict[str, Any]:
         raise BaselineError(path, f"holds method {doc.get('method')!r}, expected {spec.method!r}; "
                             "recreate it with `nscli check --update`")
     return doc
+
+
+def _value_ok(v: Any) -> bool:
+    if isinstance(v, float):
+        return math.isfinite(v)
+    if isinstance(v, list):
+        return all(isinstance(x, (str, int)) and not isinstance(x, bool) for x in v)
+    return v is None or isinstance(v, (bool, int, str))
+
+
+def _prefixes(key: str) -> list[str]:
+    parts = key.split(".")
+    return [".".join(parts[:i]) for i in range(1, len(parts))]
+
+
+def corrupt_values(path: Path, base: dict[str, Any], now: dict[str, Any] | None = None, limit: int = 4) -> str | None:
+    """Why the values inside a baseline cannot be compared (a number that is text, NaN, a
+    list where a number belongs), or None. Such a baseline is reported by file (exit 1),
+    not as a regression."""
+    bv = values_of(base)
+    nv = values_of(now) if now is not None else {}
+    bad = []
+    for k, v in bv.items():
+        if not _value_ok(v):
+            bad.append(f"{k} = {short(v, 30)}")
+        elif k in nv and _number(nv[k]) and not (v is None or _number(v)):
+            bad.append(f"{k} = {short(v, 30)} (a number belongs there)")
+        elif k in nv and isinstance(nv[k], bool) and not (v is None or isinstance(v, bool)):
+            bad.append(f"{k} = {short(v, 30)} (true or false belongs there)")
+        elif k not in nv and any(p in nv for p in _prefixes(k)):
+            bad.append(f"{next(p for p in _prefixes(k) if p in nv)} is a mapping (a value belongs there)")
+    if not bad:
+        return None
+    more = f" (+{len(bad) - limit} more)" if len(bad) > limit else ""
+    return (f"{path}: corrupt baseline: {', '.join(bad[:limit])}{more}; recreate it with `nscli check --update` "
+            "(or restore it from version control)")
 
 
 def baseline_document(spec: RunSpec, doc: dict[str, Any], suite_file: Path) -> dict[str, Any]:
@@ -747,6 +777,10 @@ def check_run(suite: Suite, spec: RunSpec, outcome: Outcome, update: bool = Fals
         base = read_baseline(bfile, spec)
     except BaselineError as exc:
         problem = str(exc)
+    if base is not None and outcome.doc is not None:
+        problem = corrupt_values(bfile, base, outcome.doc)
+        if problem is not None:
+            base = None
     if outcome.error is not None or outcome.doc is None:
         return RunCheck(spec, bfile, "failed-to-run", error=outcome.error, detail=outcome.detail,
                         baseline_problem=problem, wall_s=outcome.wall_s)

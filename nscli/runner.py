@@ -33,6 +33,10 @@ from .state import State
 FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu; Controller.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
+#: a run has diverged when a task's error exceeds this many times (1 + its initial error
+#: + the span of its reference) [m, rad, units of z]: errors of a run that means anything
+#: stay below their initial error plus what the reference asks (README, "Time step and accuracy")
+ERROR_BOUND = 10.0
 
 
 @dataclass
@@ -222,6 +226,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
         (_diverged_compiled, step_kernels.saturate, step_kernels.all_finite, step_kernels.sum_levels)
         if ctl.compiled else (_diverged, _saturate, _all_finite, _sum_levels))
     applied = np.zeros(n)
+    spans = [reference_span(t) for t in sc.tasks]
+    err_bound = [math.inf] * r
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
         k = 0
         tasks = sc.tasks
@@ -284,14 +290,24 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 ser.top[k] = stack[0][0]
             ser.gravity[k] = state.g
             err_k, pot_k, z_k = ser.error[k], ser.potential[k], ser.z[k]
+            beyond = -1
             for i, ev in enumerate(evals):
                 e = ev.error
-                err_k[i] = math.sqrt(e.dot(e))
+                err_k[i] = ei = math.sqrt(e.dot(e))
+                if ei > err_bound[i]:
+                    beyond = i
                 pot_k[i] = ev.potential
                 z_k[i] = ev.z
                 if ev.points is not None:
                     ser.points[k, i] = ev.points
                     ser.distance[k, i] = ev.distance
+            if k == 0:
+                err_bound = [ERROR_BOUND * (1.0 + float(err_k[i]) + spans[i]) for i in range(len(tasks))]
+            elif beyond >= 0:
+                result.diverged, result.diverged_at = True, t
+                result.diverged_reason = (f"the error of {tasks[beyond].name} grew to {err_k[beyond]:.4g}, more than "
+                                          f"{ERROR_BOUND:g} (1 + initial error + reference span) = {err_bound[beyond]:.4g}")
+                break
             if energies is not None:  # the level energies are computed after the loop, all steps at once
                 energies[0][k] = state.M
                 for j, i in enumerate(regular):
@@ -318,6 +334,17 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     if k < N:
         result.series = ser.truncate(k)
     return result
+
+
+def reference_span(task) -> float:
+    """How far the task's reference moves (the norm of its range over the waypoints); 0 for constraints."""
+    ref = getattr(task, "reference", None)
+    if ref is None:
+        return 0.0
+    vals = np.asarray(ref.values, dtype=float)
+    circle = getattr(ref, "circle", None)  # a circle reference: its values hold only the start
+    extra = 2.0 * float(getattr(circle, "radius", 0.0) or 0.0) if circle is not None else 0.0
+    return float(np.linalg.norm(vals.max(axis=0) - vals.min(axis=0))) + extra
 
 
 def _sum_levels(tau_levels: np.ndarray, g: np.ndarray, with_g: bool) -> np.ndarray:

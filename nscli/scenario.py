@@ -14,12 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from . import activation as act_mod
-from . import geometry, registry
+from . import geometry, registry, sanity
 from . import kernels as _kernels
-from .errors import NscliError, ScenarioError, did_you_mean
+from .errors import NscliError, ScenarioError, did_you_mean, short
+from .loading import read_yaml
 from .projectors.base import Method
 from .reader import Reader
 from .robot import RobotModel, available_robots, load_robot_spec, robot_model, spec_from_urdf
@@ -27,6 +27,7 @@ from .schedule import Event, Schedule, ScheduleError
 from .tasks.base import COMMON_KEYS, Compliance, Context, Task
 from .trajectory import Reference
 from .world import Obstacle
+from .writing import folder_name_problem
 
 SCHEMA = 1
 TOP_KEYS = {"schema", "name", "description", "robot", "sim", "world", "tasks", "schedule", "projector", "controller",
@@ -93,6 +94,7 @@ class Scenario:
     schedule: Schedule | None = None
     levels: list[int] = field(default_factory=list)  # level of each task; equal numbers share a level
     kernels: str = "compiled"  # kernel mode of the tasks and of every run of this scenario
+    accuracy: Any = None  # nscli.accuracy.Accuracy of sim.dt, set by the loader
 
     @property
     def method(self) -> str:
@@ -105,16 +107,9 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None, ker
     ``kernels``: "compiled" | "numpy" for its tasks and runs (None: ``NSCLI_KERNELS``, default compiled).
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(str(path), "", f"cannot read the file: {exc.strerror or exc}") from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise ScenarioError(str(path), "", f"not valid YAML: {where}{getattr(exc, 'problem', exc)}") from exc
+    raw = read_yaml(path, ScenarioError, "scenario file")
+    if overrides and not isinstance(raw, dict):  # before --duration/--method are applied into it
+        Reader(str(path)).mapping(raw, "", TOP_KEYS)
     for key, value in (overrides or {}).items():
         raw = set_key(raw, key, value, str(path))
     return load_dict(raw, str(path), base=path.parent, kernels=kernels)
@@ -139,7 +134,8 @@ def set_key(raw: Any, key: str, value: Any, file: str = "<overrides>") -> Any:
             else:
                 node = node.setdefault(part, {})
         else:
-            raise ScenarioError(file, ".".join(parts[:i]), "cannot set a key below a scalar")
+            raise ScenarioError(file, ".".join(parts[:i]), f"is {short(node)} (a {type(node).__name__}), not a "
+                                f"mapping, so {key} cannot be set; fix the file's structure first")
     return raw
 
 
@@ -187,7 +183,11 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
         rd.fail("schema", f"version {schema} is newer than this nscli understands ({SCHEMA}); upgrade nscli")
     if schema < 1:
         rd.fail("schema", f"must be {SCHEMA}")
+    given = top.get("name") is not None
     name = rd.string(top, "name", "", Path(file).stem)
+    bad_name = folder_name_problem(name)
+    if bad_name:
+        rd.fail("name", bad_name + ("" if given else " (the default, from the file name; give a `name:`)"))
     description = str(rd.get(top, "description", "", ""))
 
     robot = _robot(rd, top, base)
@@ -195,7 +195,9 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
     q0 = rd.vector(rnode, "q0", "robot", robot.nv, default=robot.default_posture().tolist(),
                    what=f" (one per controlled joint of {robot.name}: {robot.joint_names})")
 
-    snode = rd.mapping(rd.get(top, "sim", "", {}), "sim", {"dt", "duration", "gravity", "max_joint_velocity", "torque_limits"})
+    snode = rd.mapping(rd.get(top, "sim", "", {}), "sim",
+                       {"dt", "duration", "gravity", "max_joint_velocity", "torque_limits", "allow_coarse"})
+    allow_coarse = rd.boolean(snode, "allow_coarse", "sim") if "allow_coarse" in snode else False  # not filled in
     dt = rd.number(snode, "dt", "sim", 0.001, positive=True)
     duration = rd.number(snode, "duration", "sim", 2.0, positive=True)
     if duration < dt:
@@ -231,8 +233,10 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
         rd.fail("schedule", "tasks sharing a level (`level:`) cannot be combined with a schedule yet")
     if schedule is not None and controller.coriolis_compensation:
         rd.fail("controller.coriolis_compensation", "cannot be combined with a `schedule` (2013 assumes a fixed hierarchy)")
-    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
-                    levels, mode)
+    sc = Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
+                  levels, mode)
+    sc.accuracy = sanity.check(sc, allow_coarse)  # q0 in the joint limits, step count, time step (nscli.sanity)
+    return sc
 
 
 def kernels_mode(kernels: str | None) -> str:
@@ -447,6 +451,14 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
             f = (base or Path.cwd()) / rd.string(node, "file", path)
             if not f.is_file():
                 rd.fail(f"{path}.file", f"mesh file not found: {node['file']}")
+            try:  # read now, not in the middle of the run
+                verts, _ = geometry.load_mesh_hull(str(f))
+            except Exception as exc:  # coal/assimp raise ValueError/RuntimeError with a C++ trace
+                reason = str(exc).strip().splitlines()
+                why = next((ln.split(":", 1)[1].strip() for ln in reason if ln.startswith("message:")), short(str(exc)))
+                rd.fail(f"{path}.file", f"{node['file']} cannot be read as a mesh ({why}); give an STL, OBJ, DAE or PLY file")
+            if len(verts) < 4:
+                rd.fail(f"{path}.file", f"{node['file']}: the mesh has {len(verts)} hull points; a solid needs at least 4")
             shp = geometry.Shape("mesh", mesh=str(f))
         if ("position" in node) == ("trajectory" in node):
             rd.fail(path, "give exactly one of `position` (fixed) or `trajectory` (moving, positions over time)")

@@ -9,14 +9,16 @@ Exit codes: 0 ok; 1 error (invalid scenario, missing file); 2 usage error;
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 import click
 
-from .. import __version__
-from ..errors import NscliError
+from .. import __version__, loading
+from ..errors import NscliError, short
 
 CONTEXT = {"help_option_names": ["-h", "--help"]}
+ARGV = "nscli.argv"
 
 #: command -> (module of nscli.cli, attribute, the first paragraph of its help). A command's
 #: module (and the simulation stack it pulls in: Pinocchio, numba, PyBullet, pandas, ...) is
@@ -42,8 +44,17 @@ COMMANDS = {
 
 
 class Group(click.Group):
-    """Turns library errors into one-paragraph messages (exit 1), never a traceback;
-    imports a command's module when the command is used (:data:`COMMANDS`)."""
+    """The error boundary: every error becomes a one-paragraph message (exit 1), never a
+    traceback. :class:`~nscli.errors.NscliError` (bad input) prints its message; an
+    OSError names the file and the system's reason; anything else is an internal error,
+    reported with the command's input files and a request for a bug report
+    (``NSCLI_DEBUG=1`` shows the traceback instead). Imports a command's module when the
+    command is used (:data:`COMMANDS`)."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        ctx.meta[ARGV] = list(args)  # for the internal-error message (click consumes them)
+        loading.forget_files_read()
+        return super().parse_args(ctx, args)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(set(self.commands) | set(COMMANDS))
@@ -72,18 +83,57 @@ class Group(click.Group):
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise
         except NscliError as exc:
             raise click.ClickException(str(exc)) from None
         except BrokenPipeError:  # the reader went away (`nscli ... | head -1`): quietly, 141
             from .streams import exit_on_broken_pipe
 
             exit_on_broken_pipe()
+        except Exception as exc:
+            if os.environ.get("NSCLI_DEBUG"):
+                raise
+            raise click.ClickException(boundary_message(exc, ctx)) from None
 
     def resolve_command(self, ctx: click.Context, args: list[str]):
         name, cmd, rest = super().resolve_command(ctx, args)
         if name in SIMULATING and not {"-h", "--help"} & set(rest):
             _compile_notice()
         return name, cmd, rest
+
+
+def boundary_message(exc: BaseException, ctx: click.Context | None = None) -> str:
+    """The one paragraph for an exception that is not an NscliError."""
+    if isinstance(exc, OSError) and not isinstance(exc, BrokenPipeError) and exc.errno is not None:
+        where = exc.filename or "the output"
+        return f"{_printable(str(where))}: {exc.strerror or exc} (nothing more was written)"
+    if isinstance(exc, ValueError) and "null byte" in str(exc):  # os.stat of a path with NUL (click.Path)
+        return "a file or folder name given contains a NUL character, which no file system takes"
+    if isinstance(exc, MemoryError):
+        return (f"ran out of memory{_inputs(ctx)}; the input asks for more than this machine has "
+                "(a shorter sim.duration or a coarser grid needs less)")
+    return (f"internal error{_inputs(ctx)}: {type(exc).__name__}: {short(str(exc), 200)}. This is a bug in "
+            f"nscli {__version__}, not a problem of your file's format: please report it with the command line "
+            "and the file(s) named here (NSCLI_DEBUG=1 shows the traceback).")
+
+
+def _printable(text: str) -> str:
+    return text.replace("\x00", "\\0")
+
+
+def _inputs(ctx: click.Context | None) -> str:
+    """' (input: <files>)' from the command line's existing files and the files read."""
+    args = list(ctx.meta.get(ARGV, ())) if ctx is not None else list(sys.argv[1:])
+    files = []
+    for a in args:
+        try:
+            if "\x00" not in a and not a.startswith("-") and os.path.isfile(a):
+                files.append(a)
+        except (OSError, ValueError):
+            pass
+    files += [f for f in loading.files_read() if f not in files]
+    return f" (input: {', '.join(files[:6])}{', ...' if len(files) > 6 else ''})" if files else ""
 
 
 #: commands that run simulations (the first one on a fresh install compiles the kernels)

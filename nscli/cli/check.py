@@ -70,6 +70,20 @@ def _baseline_message(rep: chk.CheckReport) -> str:
     return "\n".join(r.baseline_problem or "" for r in bad)
 
 
+def _check_targets(s: chk.Suite, json_out: Path | None, junit_out: Path | None, update: bool) -> None:
+    """Before running anything: the report files and (with --update) the baselines folder are writable."""
+    from ..writing import OutputError, check_output
+
+    for opt, f in (("--json", json_out), ("--junit", junit_out)):
+        if f is None:
+            continue
+        if f.is_dir():
+            raise OutputError(f, f"{opt}: is a folder; give a file name")
+        check_output(f.parent, what=f"{opt} file")
+    if update:
+        check_output(s.baselines, what="--baselines folder")
+
+
 @click.command("check")
 @click.argument("suite", required=False, default=DEFAULT_SUITE, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--update", is_flag=True,
@@ -114,6 +128,7 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
     if update and _data.in_installed_package(s.baselines):
         raise click.ClickException(f"--update would write into the installed nscli package ({s.baselines}); copy the "
                                    "suite first (`nscli init`, then `nscli check --update` there) or give --baselines DIR")
+    _check_targets(s, json_out, junit_out, update)
     try:
         total = len(s.select(only).runs)
     except chk.SuiteError as exc:

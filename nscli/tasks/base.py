@@ -239,16 +239,20 @@ class UnilateralConstraint(Task):
                        "torque_rate_max, z_rate_max and tau_sec_max (2012 eq. (20))")
         default_dir = MISSING if cls.default_direction is None else cls.default_direction
         direction = rd.choice(a, "direction", p, ["increasing", "decreasing"], default_dir)
-        if "n_max" in rate:
-            n_max = rd.number(a, "n_max", p, positive=True)
-        else:
-            n_max = act_mod.n_max_from_budget(
-                rd.number(a, "torque_rate_max", p, positive=True),
-                rd.number(a, "z_rate_max", p, positive=True),
-                rd.number(a, "tau_sec_max", p, positive=True),
+        try:
+            if "n_max" in rate:
+                n_max = rd.number(a, "n_max", p, positive=True)
+            else:
+                n_max = act_mod.n_max_from_budget(
+                    rd.number(a, "torque_rate_max", p, positive=True),
+                    rd.number(a, "z_rate_max", p, positive=True),
+                    rd.number(a, "tau_sec_max", p, positive=True),
+                )
+            end = rd.number(a, next(iter(one)), p)
+            return act_mod.from_n_max(
+                start=end if "start" in one else None, full=end if "full" in one else None,
+                n_max=n_max, increasing=direction == "increasing", shape=shape,
             )
-        end = rd.number(a, next(iter(one)), p)
-        return act_mod.from_n_max(
-            start=end if "start" in one else None, full=end if "full" in one else None,
-            n_max=n_max, increasing=direction == "increasing", shape=shape,
-        )
+        except act_mod.ActivationError as exc:  # an interval floating point cannot resolve
+            rd.fail(p, str(exc))
+            raise

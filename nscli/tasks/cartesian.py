@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..errors import did_you_mean
+from ..errors import did_you_mean, short
 from ..kernels.rotation import cartesian_eval, cartesian_jacobian, cartesian_jacobian_rate
 from ..state import State
 from .base import Compliance, Context, TaskEval
@@ -86,8 +86,9 @@ class CartesianTask(Compliance):
             rd.fail(f"{path}.frame", f"{frame!r} is not a frame of {robot.name}; {did_you_mean(frame, robot.user_frames())}")
         allowed = cls.allowed_axes
         axes = rd.get(node, "axes", path, list(allowed))
-        if not isinstance(axes, list) or not axes or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
-            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {axes!r}")
+        if not isinstance(axes, list) or not axes or not all(isinstance(a, str) for a in axes) \
+                or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
+            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {short(axes)}")
         rows = sorted(AXES[a] for a in axes)
         npos = sum(r < 3 for r in rows)
         ref_dim = npos + (3 if any(r >= 3 for r in rows) else 0)
