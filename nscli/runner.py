@@ -108,7 +108,7 @@ class Controller:
         self.method = sc.projector.build()
         self.problem = Problem(sc.tasks, list(sc.levels) or list(range(1, len(sc.tasks) + 1)),
                                sc.projector.weighting == "dynamic", self.kernels, sc.robot, sc.sim.dt, sc.schedule,
-                               sc.sim.torque_limits)
+                               sc.sim.torque_limits, sc.controller.gravity_compensation)
         self.resolver = self.method.resolver(self.problem)
         #: the per-level diagnostics the method does not define (recorded as nan)
         self.undefined = sorted(DIAGNOSTICS - type(self.method).diagnostics)

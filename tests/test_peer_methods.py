@@ -203,14 +203,136 @@ def test_barrier_row_is_the_stated_law():
         assert np.isclose(float((row.A @ u)[0] - row.b[0]), sgn * (zdd - bound), rtol=1e-12, atol=1e-9)
 
 
-def test_weighted_single_task_is_its_own_least_squares():
-    from nscli.projectors.weighted import WeightedQP, WeightedResolver  # noqa: F401
-
+def test_single_task_is_the_minimum_norm_torque():
+    """One regular task: J M^-1 u = J M^-1 J^T F has the M^-1-minimum-norm solution u = J^T F."""
     rng = np.random.default_rng(4)
     n = 7
     M, Minv, Js, Fs, rows = stack(rng, n, (3,))
     sol = HQP(n).solve(rows, Minv, None, None, np.linalg.cholesky(M))
-    assert np.allclose(sol.u, Js[0].T @ Fs[0], rtol=1e-9)  # min-norm: J^T F itself
+    assert np.allclose(sol.u, Js[0].T @ Fs[0], rtol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_dependent_level_gets_no_torque(seed):
+    """A level in the span of the levels above has no freedom left: it adds nothing (before,
+    its round-off-sized projection was inverted: 1e15 Nm), in closed form and on the QP path."""
+    rng = np.random.default_rng(20 + seed)
+    n = 7
+    M = spd(rng, n)
+    Minv = np.linalg.inv(M)
+    L = np.linalg.cholesky(M)
+    J1 = rng.normal(size=(3, n))
+    J3 = rng.normal(size=(2, n))
+    mix = rng.normal(size=(2, 3))
+    rows = [task_row(Minv, J1, rng.normal(size=3)), task_row(Minv, mix @ J1, rng.normal(size=2)),
+            task_row(Minv, J3, rng.normal(size=2))]
+    without = HQP(n).solve([rows[0], rows[2]], Minv, None, None, L)
+    sol = HQP(n).solve(rows, Minv, None, None, L)
+    assert np.abs(sol.levels[1]).max() <= 1e-9 * np.abs(without.u).max()
+    assert np.allclose(sol.u, without.u, rtol=1e-9, atol=1e-9 * np.abs(without.u).max())
+    c = rng.normal(size=n)
+    Jc = rng.normal(size=(1, n))
+    zdd = float((Jc @ Minv @ (without.u - c))[0])
+    bar = barrier_row(Minv, Jc, c, 0.0, 0.03, 0.0, 0.02, False, 10.0, 0.0)
+    bar = Row(bar.A, bar.b - bar.b + (float((bar.A @ without.u)[0]) + 1.0) * np.ones(1), True)  # binds
+    del zdd
+    q_without = HQP(n).solve([bar, rows[0], rows[2]], Minv, None, None, L)
+    q_sol = HQP(n).solve([bar] + rows, Minv, None, None, L)
+    assert q_sol.qp_solves > 0 and np.all(np.isfinite(q_sol.u))
+    assert np.abs(q_sol.levels[2]).max() <= 1e-6 * np.abs(q_without.u).max()
+    assert np.allclose(q_sol.u, q_without.u, rtol=1e-6, atol=1e-6 * np.abs(q_without.u).max())
+
+
+def test_jdot_v_is_zero_after_a_gap():
+    """The backward difference J_c' q' uses only the previous step's J_c (a constraint absent
+    for a while under a schedule starts again from 0, not from an old Jacobian)."""
+    from types import SimpleNamespace
+
+    from nscli.projectors.qp import QPStep
+
+    dt = 1e-3
+    prob = SimpleNamespace(dt=dt, robot=SimpleNamespace(nv=2), gravity_compensation=True)
+    st = QPStep(prob)
+    v = np.array([1.0, -2.0])
+    J0, J1, J5 = np.array([[1.0, 0.0]]), np.array([[1.0, 0.1]]), np.array([[3.0, 7.0]])
+    st.t = 0.0
+    assert st.jdot_v(0, J0, v) == 0.0
+    st.t = dt
+    assert st.jdot_v(0, J1, v) == pytest.approx(((J1 - J0) @ v)[0] / dt)
+    st.t = 5 * dt  # absent at 2 dt .. 4 dt
+    assert st.jdot_v(0, J5, v) == 0.0
+
+
+def test_weighted_matches_an_independent_solver():
+    """weighted's QP (costs, hard barrier, bounds) against scipy's SLSQP on the same problem."""
+    from scipy.optimize import minimize
+
+    from nscli.projectors.weighted import WeightedQP, WeightedResolver
+
+    rng = np.random.default_rng(9)
+    n = 5
+    M = spd(rng, n)
+    Minv = np.linalg.inv(M)
+    Js = [rng.normal(size=(2, n)), rng.normal(size=(3, n))]
+    Fs = [rng.normal(size=2) * 5, rng.normal(size=3) * 5]
+    rows = [task_row(Minv, J, F) for J, F in zip(Js, Fs)]
+    w = [1.0, 1e-3]
+    Jc = rng.normal(size=(1, n))
+    c = rng.normal(size=n)
+    free = np.linalg.lstsq(np.vstack([np.sqrt(wi) * r.A for wi, r in zip(w, rows)]),
+                           np.concatenate([np.sqrt(wi) * r.b for wi, r in zip(w, rows)]), rcond=None)[0]
+    bar0 = barrier_row(Minv, Jc, c, 0.0, 0.03, 0.0, 0.02, False, 10.0, 0.0)
+    bar = Row(bar0.A, np.array([float((bar0.A @ free)[0]) + 0.5]), True)  # the free optimum violates it
+    lo, hi = -np.full(n, 8.0), np.full(n, 8.0)
+    res = object.__new__(WeightedResolver)  # only its _solve and QP cache
+    res.n, res.rho, res._qps, res.infeasible = n, 1e-12, {}, 0
+    from nscli.projectors.qp import SOLVERS
+
+    res.solver = SOLVERS["daqp"]
+    u, used = WeightedResolver._solve(res, ("main",), list(zip(w, rows)), [bar], Minv, lo, hi)
+    assert used
+
+    def f(x):
+        return sum(wi * float(np.sum((r.A @ x - r.b) ** 2)) for wi, r in zip(w, rows))
+
+    ref = minimize(f, np.clip(free, lo, hi), method="SLSQP", bounds=list(zip(lo, hi)),
+                   constraints=[{"type": "ineq", "fun": lambda x: float((bar.A @ x - bar.b)[0])}],
+                   options={"ftol": 1e-14, "maxiter": 500})
+    assert ref.success
+    assert f(u) <= f(ref.x) * (1 + 1e-6) + 1e-12  # at least as good as SLSQP's optimum
+    assert np.allclose(u, ref.x, rtol=1e-4, atol=1e-4 * np.abs(ref.x).max())
+    del WeightedQP
+
+
+def test_weighted_keeps_per_task_weights_in_a_shared_level():
+    """Two tasks on one level: each keeps its own weight (before, the level's first task's)."""
+    from nscli.runner import simulate
+
+    base = {"projector.method": "weighted", "sim.duration": 0.05, "tasks.joint1.level": 2,
+            "tasks.rotation.level": 2}
+    a = simulate(load_scenario(SCEN / "planar4_sim1.yaml", base)).series.tau
+    b = simulate(load_scenario(SCEN / "planar4_sim1.yaml", {**base, "projector.weights": {"joint1": 1e-9}})).series.tau
+    assert np.abs(a - b).max() > 1e-3 * np.abs(a).max()
+
+
+def test_weighted_ranks_follow_the_schedule():
+    """Under a schedule the weights follow the step's stack: the priority swap changes them."""
+    from nscli.runner import simulate
+
+    sc = load_scenario(SCEN / "planar4_priority_swap.yaml", {"projector.method": "weighted"})
+    from nscli import metrics
+
+    m = metrics.compute(simulate(sc))
+    assert max(e["torque_jump_max"] for e in m["events"]) > 1.0  # the swap acts (it was 1e-4 Nm)
+
+
+def test_hqp_barrier_without_gravity_compensation():
+    """The barrier holds whether or not the runner adds g(q) (u then is the whole torque)."""
+    from scenario_runs import run
+
+    _, m = run("panda_table", **{"projector.method": "hqp", "sim.duration": 4.0,
+                                  "controller.gravity_compensation": False})
+    assert m["levels"]["table_avoidance"]["z_min"] >= 0.02 - 1e-4
 
 
 @pytest.mark.parametrize("method", ["hqp", "weighted"])
@@ -226,18 +348,6 @@ def test_panda_table_barrier_keeps_the_distance(method):
     assert z_min >= 0.02 - 1e-4, z_min
     assert m["levels"]["table_avoidance"]["activation_switches"] is None  # not defined for a QP
     assert m["method"]["active_set_changes"] >= 1
-
-
-def test_hqp_tasks_rows_are_unit_consistent():
-    """Row of a regular task: A u = b is J M^-1 u = J M^-1 J^T F (the compliance alone)."""
-    rng = np.random.default_rng(5)
-    n = 4
-    Minv = np.linalg.inv(spd(rng, n))
-    J = rng.normal(size=(2, n))
-    F = rng.normal(size=2)
-    row = task_row(Minv, J, F)
-    assert isinstance(row, Row) and not row.inequality
-    assert np.allclose(row.A @ (J.T @ F), row.b)
 
 
 def test_findings_table_is_generated():

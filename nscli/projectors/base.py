@@ -71,6 +71,7 @@ class Problem(NamedTuple):
     dt: float  # [s] control step
     schedule: Schedule | None = None  # timed/triggered events (the stack per step comes with solve)
     torque_limits: bool = True  # sim.torque_limits: the plant saturates at the robot's effort limits
+    gravity_compensation: bool = True  # controller.gravity_compensation: the runner adds g(q) to the levels' sum
 
     @property
     def regular(self) -> list[int]:

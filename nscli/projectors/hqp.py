@@ -41,7 +41,7 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .hierarchy import _pinv_t_times
-from .qp import HQP, SOLVERS, QPStep, active_changes, bounds, effort_bound, entry_rows
+from .qp import HQP, SOLVERS, BoundChanges, QPStep, active_changes, bounds, effort_bound, entry_rows
 
 
 class HierarchicalQP(Method):
@@ -76,6 +76,7 @@ class HQPResolver(Resolver):
         self.changes = np.zeros(len(self.tasks), dtype=np.int64)
         self.active_steps = np.zeros(len(self.tasks), dtype=np.int64)
         self.solves: list[int] = []
+        self.bounds_seen = BoundChanges(self.n)
         self.leak_active = np.zeros(len(self.tasks))  # max leak of a constraint while its barrier binds
 
     def solve(self, state: State, evals: list[TaskEval], stack, out: LevelsOut) -> LevelsOut:
@@ -106,6 +107,7 @@ class HQPResolver(Resolver):
                 J = evals[i].J
                 out.leak_acc[i] = float(np.linalg.norm(J @ (Minv @ b)))
                 out.leak_force[i] = float(np.linalg.norm(_pinv_t_times(J, b)))
+        self.bounds_seen.update(sol.u, lo, hi)
         binding = active & np.isfinite(out.leak_acc)
         self.leak_active[binding] = np.maximum(self.leak_active[binding], out.leak_acc[binding])
         self.prev_active = active_changes(self.prev_active, active, self.changes, self.active_steps)
@@ -116,11 +118,12 @@ class HQPResolver(Resolver):
         cons = [i for i, t in enumerate(self.tasks) if t.is_constraint]
         s = np.array(self.solves) if self.solves else np.zeros(1)
         return {
-            "active_set_changes": int(self.changes[cons].sum()) if cons else 0,
+            "active_set_changes": int(self.changes[cons].sum()) if cons else None,
             "active_set_changes_per_constraint": {names[i]: int(self.changes[i]) for i in cons},
             "time_active_steps": {names[i]: int(self.active_steps[i]) for i in cons},
             "priority_leak_max_active": {names[i]: float(self.leak_active[i]) for i in cons
                                          if self.active_steps[i] > 0},
+            **self.bounds_seen.summary(),
             "qp_solves_per_step_mean": float(s.mean()),
             "qp_steps_fraction": float(np.mean(s > 0)),
         }

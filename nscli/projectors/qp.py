@@ -1,7 +1,7 @@
 """The numerical core of the QP-based peer methods (``hqp``, ``weighted``).
 
 Both methods compute the joint torque u = tau - g (gravity compensated as under the
-projectors, tau_mu added on top where enabled) from the scenario's own stack, with u as
+projectors, tau_mu added on top where enabled; without gravity compensation u = tau) from the scenario's own stack, with u as
 the decision variable, so that torque limits are simple bounds and every task and
 constraint is linear in u:
 
@@ -37,7 +37,9 @@ damping raised to critical where it is lower (a barrier that may overshoot is no
 In u: z'' = J_c M^{-1} (u - c) + \\dot J_c \\dot q, with \\dot J_c \\dot q from the backward
 difference of J_c over the last step (O(dt) accurate; 0 at the first step).
 
-**Torque limits**: -tau_max - g - tau_mu <= u <= tau_max - g - tau_mu (box).
+**Torque limits**: -tau_max - g <= u <= tau_max - g (box; without gravity compensation u
+is the whole torque and c includes g). tau_mu, added by the runner on top, is not inside
+the bounds: where it is enabled the plant may still clip (planar4_sim1: 1 step).
 
 :func:`hqp` solves the strict hierarchy level by level (Kanoun, Lamiraux, Wieber 2011;
 Escande, Mansard, Wieber 2014): level k minimizes its residual ||A_k u - b_k||^2 (an
@@ -73,6 +75,9 @@ if TYPE_CHECKING:
 EPS_ABS = 1e-8
 #: an inequality row is counted as active when its slack is below this (relative to its scale)
 ACTIVE_TOL = 1e-7
+#: a level's direction counts only where its singular value within the higher levels' null
+#: space exceeds SING times the size of its own rows (dependent levels get no torque)
+SING = 1e-9
 
 
 class Row(NamedTuple):
@@ -220,7 +225,9 @@ class HQP:
         ignored, level torques (r, n). In tilde coordinates (u = L u~, J~ = J L^-T) the task
         row A u = b reads J~ u~ = b and the metric is the identity: each level adds the
         smallest correction R^+ (b - J~ u~) within the null space P of the levels above,
-        R = J~ P (singular values below 1e-9 sigma_max cancelled)."""
+        R = J~ P (singular values of R below SING times the size |J~|_F of the level's own
+        rows cancelled: a level in the span of the levels above has no freedom left, and its
+        round-off-sized R must not be inverted)."""
         n = self.n
         ut = np.zeros(n)
         P = np.eye(n)
@@ -232,16 +239,17 @@ class HQP:
             Jt = row.A @ L  # J M^-1 L = J L^-T
             R = Jt if k == 0 else Jt @ P
             res = row.b - Jt @ ut
+            cut = SING * float(np.sqrt(np.einsum("ij,ij->", Jt, Jt)))
             if R.shape[0] == 1:  # one row: R^+ = R^T / |R|^2, no SVD
                 s2 = float(R[0] @ R[0])
-                if s2 == 0.0:
+                if s2 <= cut * cut:
                     continue
                 du = R[0] * (res[0] / s2)
                 if k != last:
                     P = P - np.outer(R[0], R[0]) / s2
             else:
                 U, S, Vt = np.linalg.svd(R, full_matrices=False)
-                keep = S > 1e-9 * (S[0] if S.size else 0.0)
+                keep = S > cut
                 if not keep.any():
                     continue
                 U, S, Vt = U[:, keep], S[keep], Vt[keep]
@@ -321,10 +329,14 @@ class HQP:
                 # Hessian S^T S + rho I is diagonal (proxsuite's equilibration then copes with
                 # the tiny rho; in other coordinates it stalls)
                 _, S, Vt = np.linalg.svd(At @ Z, full_matrices=True)
+                rank = int(np.sum(S > SING * float(np.sqrt(np.einsum("ij,ij->", At, At)))))
+                if rank == 0:  # in the span of the levels above: nothing left for it
+                    levels[k] = L @ ut - (levels[:k].sum(axis=0) if k else 0.0)
+                    continue
                 Z = Z @ Vt.T
                 R = At @ Z
                 C = np.vstack([In @ Z, L @ Z])
-                rho = self.rho * _scale(R)
+                rho = self.rho * _scale(At)
                 H = R.T @ R + rho * np.eye(p)
                 g = -(R.T @ (row.b - At @ ut))
                 y, st = self._qp(("eq", k), p, 0, C.shape[0]).solve(
@@ -334,7 +346,6 @@ class HQP:
                     raise QPError(f"hqp: the QP of level {k + 1} was not solved ({st})")
                 ut = ut + Z @ y
                 # keep the level's optimum: lock the row space of R (its first `rank` columns)
-                rank = int(np.sum(S > 1e-9 * (S[0] if S.size else 0.0)))
                 Z = Z[:, rank:]
             levels[k] = L @ ut - (levels[:k].sum(axis=0) if k else 0.0)
         u = L @ ut
@@ -371,20 +382,24 @@ class QPStep:
         self.dt = problem.dt
         self.Minv = np.zeros((problem.robot.nv, problem.robot.nv))
         self.c = np.zeros(problem.robot.nv)
-        self._J_prev: dict[int, np.ndarray] = {}
+        self._J_prev: dict[int, tuple[float, np.ndarray]] = {}
+        self.t = 0.0
 
     def update(self, state: State) -> None:
         Li = state.Linv
         self.Minv = Li.T @ Li
-        self.c = state.h - state.g  # C(q, q') q'
+        # the torque not in u: C(q, q') q' always; g(q) too where the runner does not add it
+        self.c = state.h - state.g if self.p.gravity_compensation else state.h
+        self.t = state.t
 
     def jdot_v(self, i: int, J: np.ndarray, v: np.ndarray) -> float:
-        """J_c' q' of constraint i by the backward difference of J_c over the last step (0 at the first)."""
+        """J_c' q' of constraint i by the backward difference of J_c over the last step; 0 at
+        its first step and where the constraint was absent at the previous step (a schedule)."""
         prev = self._J_prev.get(i)
-        self._J_prev[i] = J.copy()
-        if prev is None:
+        self._J_prev[i] = (self.t, J.copy())
+        if prev is None or abs(self.t - prev[0] - self.dt) > 1e-6 * self.dt:
             return 0.0
-        return float(((J - prev) @ v)[0]) / self.dt
+        return float(((J - prev[1]) @ v)[0]) / self.dt
 
 
 def constraint_row(step: QPStep, task, ev: TaskEval, v: np.ndarray, i: int) -> Row:
@@ -441,13 +456,39 @@ def effort_bound(problem: Problem) -> np.ndarray | None:
 
 
 def bounds(problem: Problem, state: State, e: np.ndarray | None = None) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Bounds on u = tau - g from the robot's effort limits (None where it has none);
-    ``e``: :func:`effort_bound` computed once per run."""
+    """Bounds on u (tau - g, or tau without gravity compensation) from the robot's effort
+    limits (None where it has none); ``e``: :func:`effort_bound` computed once per run.
+    tau_mu, added by the runner after the method, is not inside them: the plant clips it."""
     if e is None:
         e = effort_bound(problem)
     if e is None:
         return None, None
+    if not problem.gravity_compensation:  # u is the whole commanded torque
+        return -e, e.copy()
     return -e - state.g, e - state.g
+
+
+class BoundChanges:
+    """Steps where the set of torque bounds active at the solution changes (the QPs' other
+    active set), and the steps with any bound active."""
+
+    def __init__(self, n: int) -> None:
+        self.prev: np.ndarray | None = None
+        self.changes = 0
+        self.steps = 0
+
+    def update(self, u: np.ndarray, lo: np.ndarray | None, hi: np.ndarray | None) -> None:
+        if lo is None:
+            return
+        tol = 1e-7 * (1.0 + np.abs(hi - lo))
+        now = (u - lo <= tol) | (hi - u <= tol)
+        if self.prev is not None and np.any(now != self.prev):
+            self.changes += 1
+        self.steps += bool(now.any())
+        self.prev = now
+
+    def summary(self) -> dict:
+        return {"bound_set_changes": self.changes, "bound_active_steps": self.steps}
 
 
 def active_changes(prev: np.ndarray | None, now: np.ndarray, changes: np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -460,4 +501,4 @@ def active_changes(prev: np.ndarray | None, now: np.ndarray, changes: np.ndarray
 
 
 __all__ = ["ACTIVE_TOL", "BOUND_MARGIN", "EPS_ABS", "HQP", "QPError", "QPStep", "Row", "Solution", "active_changes",
-           "barrier_row", "bounds", "entry_rows", "level_groups", "task_row"]
+           "BoundChanges", "barrier_row", "bounds", "entry_rows", "level_groups", "task_row"]

@@ -12,8 +12,9 @@ Hessian and rho = ``qp_regularization``. Where the hard constraints cannot all b
 (torque bounds against barriers), they are relaxed by slacks weighted 1e6 and the step is
 counted in ``metrics.method.infeasible_steps``.
 
-**Weights** (``weights: {task: w}``, else by level): the regular tasks' levels ranked from
-the highest (rank 1), w = ``weight_ratio`` ** (rank - 1) with ``weight_ratio`` 1e-3 by
+**Weights** (``weights: {task: w}``, else by level): the step's regular levels ranked from
+the highest (rank 1; under a schedule the stack of the step, so a swap or move swaps the
+weights), w = ``weight_ratio`` ** (rank - 1); tasks sharing a level keep their own weights with ``weight_ratio`` 1e-3 by
 default: 1, 1e-3, 1e-6, ... (TSID's examples weigh the posture 1e-3 below the end
 effector). Measured (docs/findings.md): with 0.1 the Panda's posture task, whose
 accelerations on the light wrist joints are large, wins over the TCP task on panda_table
@@ -41,7 +42,7 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .hierarchy import _pinv_t_times
-from .qp import EPS_ABS, SOLVERS, QPError, QPStep, Row, active_changes, bounds, effort_bound, entry_rows
+from .qp import EPS_ABS, SOLVERS, BoundChanges, QPError, QPStep, Row, active_changes, bounds, effort_bound, entry_rows
 
 #: weight of the slacks where the hard constraints are infeasible
 SLACK_WEIGHT = 1e6
@@ -104,7 +105,9 @@ class WeightedResolver(Resolver):
         self.tasks = problem.tasks
         self.n = problem.robot.nv
         self.rho = method.regularization
-        self.w = task_weights(problem, method)
+        self.method = method
+        self.w = task_weights(problem, method)  # of the fixed stack (metrics.method.weights)
+        self.bounds_seen = BoundChanges(self.n)
         self.diag = method.with_diagnostics
         self.solver = SOLVERS[method.solver]
         self.step = QPStep(problem)
@@ -164,12 +167,29 @@ class WeightedResolver(Resolver):
             qp = self._qps[key] = self.solver(n, 0, n_in)
         return qp
 
+    def _step_costs(self, rows, evals) -> list[tuple[list[int], list[tuple[float, Row]]]]:
+        """Per regular level of the step (priority order): its tasks and one weighted cost row
+        block per task (tasks sharing a level keep their own weights). The rank, and so the
+        default weight, is the level's place among the step's regular levels: under a
+        schedule a swap or move changes it."""
+        out = []
+        for rank, (row, ts) in enumerate((r, t) for r, t in rows if not r.inequality):
+            costs, a = [], 0
+            for i in ts:
+                m = evals[i].J.shape[0]
+                w = self.method.weights.get(self.tasks[i].name, self.method.weight_ratio ** rank)
+                costs.append((float(w), Row(row.A[a:a + m], row.b[a:a + m], False)))
+                a += m
+            out.append((list(ts), costs))
+        return out
+
     def solve(self, state: State, evals: list[TaskEval], stack, out: LevelsOut) -> LevelsOut:
         rows = entry_rows(self.step, state, evals, stack, self.p.levels)
         Minv = self.step.Minv
         lo, hi = bounds(self.p, state, self.effort)
         cons = [row for row, _ in rows if row.inequality]
-        costs = [(float(self.w[ts[0]]), row) for row, ts in rows if not row.inequality]
+        levels = self._step_costs(rows, evals)
+        costs = [c for _, cs in levels for c in cs]
         u, used = self._solve(("main",), costs, cons, Minv, lo, hi)
         self.steps += 1
         self.qp_steps += used
@@ -177,20 +197,21 @@ class WeightedResolver(Resolver):
         tau[...] = 0.0
         for i, ev in enumerate(evals):
             raw[i] = ev.J.T @ ev.F
-        reg = [(row, ts) for row, ts in rows if not row.inequality]
-        if self.diag and reg:
+        if self.diag and levels:
             prev = np.zeros(self.n)
-            for k in range(len(reg)):
-                uk = u if k == len(reg) - 1 else self._solve(("prefix", k), costs[:k + 1], cons, Minv, lo, hi)[0]
-                tau[reg[k][1][0]] += uk - prev
+            upto: list[tuple[float, Row]] = []
+            for k, (ts, cs) in enumerate(levels):
+                upto = upto + cs
+                uk = u if k == len(levels) - 1 else self._solve(("prefix", k), upto, cons, Minv, lo, hi)[0]
+                tau[ts[0]] += uk - prev
                 below = u - uk
-                for i in reg[k][1]:
+                for i in ts:
                     J = evals[i].J
                     out.leak_acc[i] = float(np.linalg.norm(J @ (Minv @ below)))
                     out.leak_force[i] = float(np.linalg.norm(_pinv_t_times(J, below)))
                 prev = uk
         else:
-            tau[reg[0][1][0] if reg else 0] += u
+            tau[levels[0][0][0] if levels else 0] += u
             out.leak_acc[...] = np.nan
             out.leak_force[...] = np.nan
         for row, ts in rows:  # constraints: no torque of their own, no leak (hard rows)
@@ -206,20 +227,24 @@ class WeightedResolver(Resolver):
                 for j, i in enumerate(ts):
                     active[i] = bool(s[j] <= 1e-7 * scale[j])
         self.prev_active = active_changes(self.prev_active, active, self.changes, self.active_steps)
+        self.bounds_seen.update(u, lo, hi)
         return out
 
     def summary(self) -> dict[str, Any]:
         names = [t.name for t in self.tasks]
         cons = [i for i, t in enumerate(self.tasks) if t.is_constraint]
-        return {
+        out = {
             "weights": {names[i]: float(self.w[i]) for i in range(len(names)) if not self.tasks[i].is_constraint},
-            "active_set_changes": int(self.changes[cons].sum()) if cons else 0,
+            "active_set_changes": int(self.changes[cons].sum()) if cons else None,
             "active_set_changes_per_constraint": {names[i]: int(self.changes[i]) for i in cons},
             "time_active_steps": {names[i]: int(self.active_steps[i]) for i in cons},
+            **self.bounds_seen.summary(),
             "qp_steps_fraction": self.qp_steps / max(1, self.steps),
             "infeasible_steps": int(self.infeasible),
-            "eps_abs": EPS_ABS,
         }
+        if self.method.solver == "proxsuite":
+            out["eps_abs"] = EPS_ABS
+        return out
 
 
 __all__ = ["WeightedQP", "WeightedResolver", "task_weights"]
