@@ -110,7 +110,8 @@ class Controller:
         self.undefined = sorted(DIAGNOSTICS - type(self.method).diagnostics)
         self.regular = [i for i, t in enumerate(sc.tasks) if not t.is_constraint]
         self.energies = len(self.regular) >= 1 and sc.schedule is None  # 2013 energies need a fixed stack
-        self.comp = sc.controller.coriolis_compensation
+        # tau_mu, unless the method's torques already compensate C(q, q') q' (e.g. tsid's inverse dynamics)
+        self.comp = sc.controller.coriolis_compensation and not type(self.method).compensates_coriolis
         if self.comp:
             g = sc.sim.gravity
             self.state_p = State(sc.robot, g, kernels=self.kernels)
@@ -171,6 +172,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp, kernels=ctl.kernels)
     for name in ctl.undefined:  # diagnostics the method does not define: nan, never a made-up 0
         getattr(ser, name)[...] = np.nan
+    if sc.controller.coriolis_compensation and not ctl.comp:  # the method compensates C q' itself: no tau_mu
+        ser.tau_mu[...] = np.nan
     regular = ctl.regular
     sched = sc.schedule
     if sched is not None:

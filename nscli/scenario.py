@@ -230,8 +230,12 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
         rd.fail("schedule", "tasks sharing a level (`level:`) cannot be combined with a schedule yet")
     if schedule is not None and controller.coriolis_compensation:
         rd.fail("controller.coriolis_compensation", "cannot be combined with a `schedule` (2013 assumes a fixed hierarchy)")
-    return Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
-                    levels, mode)
+    sc = Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
+                  levels, mode)
+    refused = proj.impl.refusal(sc)  # what the chosen method cannot express (e.g. tsid: collision constraints)
+    if refused is not None:
+        rd.fail(*refused)
+    return sc
 
 
 def kernels_mode(kernels: str | None) -> str:

@@ -33,6 +33,7 @@ import numpy as np
 if TYPE_CHECKING:
     from ..reader import Reader
     from ..robot import RobotModel
+    from ..scenario import Scenario
     from ..schedule import Schedule
     from ..state import State
     from ..tasks.base import Task, TaskEval
@@ -105,6 +106,8 @@ class Method(ABC):
     diagnostics: ClassVar[frozenset[str]] = DIAGNOSTICS
     #: schedule transitions blended over their window (True) or switched at their start (False)
     blends_schedule: ClassVar[bool] = False
+    #: its torques already compensate C(q, q') q' (an inverse dynamics): the runner adds no tau_mu
+    compensates_coriolis: ClassVar[bool] = False
 
     @classmethod
     @abstractmethod
@@ -115,6 +118,14 @@ class Method(ABC):
         one: ``compare`` runs each method on the same file, so each method's keys are
         checked and resolved whichever is selected. ``shape``: projector.shape.
         """
+
+    def refusal(self, scenario: Scenario) -> tuple[str, str] | None:
+        """What of the loaded ``scenario`` this method cannot run: (key path, why), else None.
+
+        Called by the scenario loader for the chosen method, so that ``validate`` and ``run``
+        refuse alike (a one-paragraph error naming the file and the key path). Default: None.
+        """
+        return None
 
     @abstractmethod
     def resolver(self, problem: Problem) -> Resolver:
