@@ -284,3 +284,17 @@ def test_run_planar4_sim1_end_to_end(tmp_path):
     assert m["levels"]["tcp"]["priority_leak_max"] is None  # not defined for one weighted QP
     assert m["tau_mu_max"] is None  # coriolis_compensation: TSID's inverse dynamics, no tau_mu
     assert m["levels"]["tcp"]["error_final"] < 0.05  # the TCP converges (0.1 m at the start)
+
+
+@needs_tsid
+def test_deterministic_and_joint_bound_holds():
+    """Two runs of slider_wall (the wall a TaskJointPosVelAccBounds at full = 0.8) give the same
+    torques bit for bit, and the mass stops at the bound: z never passes full."""
+    from nscli.runner import simulate
+
+    sc = load_scenario(SCEN / "slider_wall.yaml", {"projector.method": "tsid", "sim.duration": 1.2})
+    a, b = simulate(sc), simulate(sc)
+    assert np.array_equal(a.series.tau, b.series.tau)
+    assert not a.diverged
+    z = a.series.z[:, 0]
+    assert z.max() > 0.79 and z.max() <= 0.8 + 1e-9

@@ -21,6 +21,7 @@ from .plot import plot_cmd
 from .report_page import report_cmd
 from .run import run_cmd
 from .sweep import sweep_cmd
+from .tsid import tsid_cmd
 from .validate import validate_cmd
 from .view import view_cmd
 
@@ -79,6 +80,7 @@ main.add_command(sweep_cmd)
 main.add_command(check_cmd)
 main.add_command(bench_cmd)
 main.add_command(report_cmd)
+main.add_command(tsid_cmd)
 
 
 def entry() -> None:  # pragma: no cover - console script
