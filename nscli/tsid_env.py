@@ -172,7 +172,8 @@ class Worker:
         return raw
 
     def step(self, x: np.ndarray) -> np.ndarray:
-        """Send one step message (``x``: float64 of :func:`nscli.tsid_worker.step_size`); [status, tau, dv]."""
+        """Send one step message (``x``: float64 of :func:`nscli.tsid_worker.step_size`); the reply
+        [status, tau, dv, active] (:func:`nscli.tsid_worker.reply_size`)."""
         assert x.size == self.size, (x.size, self.size)
         proto.write_frame(self.proc.stdin, np.ascontiguousarray(x, dtype="<f8").tobytes())
         return np.frombuffer(self._read(), dtype="<f8")

@@ -16,8 +16,9 @@ framing below is also what nscli's side imports.
 2. per control step, nscli -> worker: float64 ``[t, q (n), v (n), refs...]``, per task in
    the problem's order: SE3 tasks ``p_ref (3), R_ref (9, row-major), v_ref (6, world axes,
    linear then angular)``, posture tasks ``q_ref (n), v_ref (n)``, bound tasks nothing;
-   worker -> nscli: float64 ``[status, tau (n), dv (n)]`` (status: TSID's HQP status,
-   0 = optimal).
+   worker -> nscli: float64 ``[status, tau (n), dv (n), active (one per bound task)]``
+   (status: TSID's HQP status, 0 = optimal; active: 1.0 where the bound task's
+   acceleration bound binds at the solution, on the joints it bounds).
 3. an empty message (or end of input) ends the worker.
 
 Anything TSID's C++ code prints on stdout is redirected to stderr, so it cannot corrupt
@@ -34,6 +35,10 @@ import sys
 import numpy as np
 
 HEADER = struct.Struct("<I")
+#: TSID's "no bound" is 1e10; bounds below this are the scenario's
+BIG = 1e9
+#: a bound counts as binding where the acceleration is this close to it (relative)
+ACTIVE_TOL = 1e-9
 #: floats per step of each task kind besides the (t, q, v) head: SE3 18, posture 2 n, bounds 0
 SE3_REF = 18
 
@@ -68,6 +73,11 @@ def _read_exact(stream, n: int) -> bytes | None:
         chunks.append(b)
         got += len(b)
     return b"".join(chunks)
+
+
+def reply_size(spec: dict) -> int:
+    """Floats of one step reply of ``spec`` (worker -> nscli)."""
+    return 1 + 2 * len(spec["controlled"]) + sum(t["kind"] == "bounds" for t in spec["tasks"])
 
 
 def step_size(spec: dict) -> int:
@@ -115,6 +125,7 @@ class Formulation:
         self.robot = tsid.RobotWrapper(model, tsid.FIXED_BASE_SYSTEM, False)
         self.form = tsid.InverseDynamicsFormulationAccForce("nscli", self.robot, False)
         self.tasks = []  # (kind, task, TrajectorySample or None)
+        self.bounded = []  # (bound task, the joints it bounds)
         for t in spec["tasks"]:
             self.tasks.append(self._add(t, spec))
         eff = spec.get("effort")
@@ -126,7 +137,7 @@ class Formulation:
             self.tasks.append(("actuation", act, None))
         self.solver = tsid.SolverHQuadProgFast("nscli-qp")
         self.solver.resize(self.form.nVar, self.form.nEq, self.form.nIn)
-        self.out = np.zeros(1 + 2 * self.n)
+        self.out = np.zeros(1 + 2 * self.n + len(self.bounded))
 
     def _add(self, t: dict, spec: dict):
         tsid = self.tsid
@@ -154,6 +165,8 @@ class Formulation:
             # acceleration bound itself everywhere (nor velocity bounds)
             task.setImposeBounds(True, False, True, False)
             self.form.addMotionTask(task, 1.0, 0, 0.0)
+            lo, hi = np.asarray(t["lower"], dtype=float), np.asarray(t["upper"], dtype=float)
+            self.bounded.append((task, np.flatnonzero((np.abs(lo) < BIG) | (np.abs(hi) < BIG))))
             return ("bounds", task, None)
         raise ValueError(f"unknown task kind {kind!r}")
 
@@ -184,7 +197,13 @@ class Formulation:
         out = self.out
         out[0] = float(sol.status)
         out[1:1 + n] = self.form.getActuatorForces(sol)
-        out[1 + n:] = self.form.getAccelerations(sol)
+        dv = self.form.getAccelerations(sol)
+        out[1 + n:1 + 2 * n] = dv
+        for k, (task, js) in enumerate(self.bounded):
+            c = task.getConstraint()  # the acceleration bounds of this step
+            lb, ub = c.lowerBound[js], c.upperBound[js]
+            tol = ACTIVE_TOL * (1.0 + np.maximum(np.abs(lb), np.abs(ub)))
+            out[1 + 2 * n + k] = float(np.any((dv[js] <= lb + tol) | (dv[js] >= ub - tol)))
         return out
 
 

@@ -49,7 +49,7 @@ def test_every_kind_and_method_declares_its_story():
     kinds, methods = registry.task_kinds(), registry.methods()
     assert list(kinds)[:8] == ["cartesian_position", "cartesian_orientation", "cartesian_pose", "collision",
                                "self_collision", "joint", "joint_limit", "manipulability"]
-    assert registry.shipped_methods() == ["continuous", "discontinuous", "dls", "hqp", "weighted"]
+    assert registry.shipped_methods() == ["continuous", "discontinuous", "dls", "hqp", "tsid", "weighted"]
     for k, e in kinds.items():
         assert e.cls.kind == k and e.cls.description and e.cls.__module__.split(".")[-1] != "base"
         assert "activation" in e.cls.keys or not issubclass(e.cls, UnilateralConstraint)

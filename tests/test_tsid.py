@@ -146,8 +146,8 @@ def test_worker_round_trip_is_the_inverse_dynamics_of_nscli_model():
         v = rng.uniform(-0.5, 0.5, 7)
         st.update(0.01 * k, q, v)
         r = w.step(res.step_message(st))
-        assert r.shape == (15,) and r[0] == 0.0
-        tau, dv = r[1:8], r[8:]
+        assert r.shape == (16,) and r[0] == 0.0 and r[15] in (0.0, 1.0)  # + joint1_stop's bound binding
+        tau, dv = r[1:8], r[8:15]
         expect = pin.rnea(m, d, q, v, dv)
         assert np.allclose(tau, expect, rtol=1e-10, atol=1e-9)
     w.close()
@@ -187,9 +187,9 @@ def test_one_step_planar4_sim1_against_tsid_qp_and_weighted():
     for task, ev, J in zip(sc_t.tasks, evals, Js):
         lam = inverse_inertia_diag(J, Minv)
         a.append(-lam * task.K * ev.error)  # TSID: a = -Kp e at q' = 0, Kp = diag(J M^-1 J^T) K
-    for t_spec, ai, task in zip(spec["tasks"], a, sc_t.tasks):
+    for t_spec, task, J in zip(spec["tasks"], sc_t.tasks, Js):  # the gains the worker got: the mapping at q0
         kp = np.array(t_spec["kp"])[np.array(t_spec["mask"]) == 1]
-        assert np.allclose(kp, inverse_inertia_diag(Js[sc_t.tasks.index(task)], Minv) * task.K, rtol=1e-12)
+        assert np.allclose(kp, inverse_inertia_diag(J, Minv) * task.K, rtol=1e-12)
     w = [1.0, 0.1, 0.01]
     qdd_pred = _tsid_qp(Js, a, w, n)
     assert np.allclose(qdd_t, qdd_pred, rtol=1e-8, atol=1e-8 * np.abs(qdd_pred).max())
@@ -298,3 +298,5 @@ def test_deterministic_and_joint_bound_holds():
     assert not a.diverged
     z = a.series.z[:, 0]
     assert z.max() > 0.79 and z.max() <= 0.8 + 1e-9
+    meth = a.info["method_metrics"]
+    assert meth["active_set_changes"] >= 1 and meth["time_active_steps"]["wall"] > 0

@@ -53,6 +53,8 @@ torque returned is tau - g (the runner adds g under gravity compensation), all o
 regular task; the runner adds no tau_mu (``compensates_coriolis``: TSID's inverse dynamics
 already compensates C(q, q') q' entirely). No per-level diagnostics are defined (leaks
 null). ``metrics.method``: TSID's solver status counts, the weights and gains used, the
+active-set changes of the joint bounds (steps where a bound's acceleration bound starts or
+stops binding at TSID's solution: the QP's counterpart of activation switches), the
 versions of the TSID environment. Where TSID's QP is not solved (a status other than
 optimal), the step's torque is not finite and the run ends as diverged, as TSID's own
 examples stop.
@@ -76,7 +78,7 @@ from ..reader import Reader
 from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
-from .qp import BOUND_MARGIN
+from .qp import BOUND_MARGIN, active_changes
 from .weighted import task_weights
 
 if TYPE_CHECKING:
@@ -169,8 +171,12 @@ class TsidResolver(Resolver):
         self.spec: dict | None = None
         self.status = np.zeros(len(STATUS) + 1, dtype=np.int64)
         self.failed_at: float | None = None
-        self.last: np.ndarray | None = None  # the worker's last reply [status, tau, dv]
+        self.last: np.ndarray | None = None  # the worker's last reply [status, tau, dv, active]
         self._x: np.ndarray | None = None
+        self.bound_tasks = [i for i, t in enumerate(self.tasks) if t.kind == "joint_limit"]
+        self.prev_active: np.ndarray | None = None
+        self.changes = np.zeros(len(self.tasks), dtype=np.int64)
+        self.active_steps = np.zeros(len(self.tasks), dtype=np.int64)
 
     # --- the translation ---------------------------------------------------------
 
@@ -282,6 +288,9 @@ class TsidResolver(Resolver):
             raw[i] = ev.J.T @ ev.F
         if st == 0:
             tau[self.top] = r[1:1 + n] - state.g
+            active = np.zeros(len(self.tasks), dtype=bool)
+            active[self.bound_tasks] = r[1 + 2 * n:] > 0.5
+            self.prev_active = active_changes(self.prev_active, active, self.changes, self.active_steps)
         else:  # TSID's QP was not solved: the run ends here (as TSID's examples stop)
             tau[self.top] = np.nan
             if self.failed_at is None:
@@ -300,6 +309,10 @@ class TsidResolver(Resolver):
             "weights": {names[i]: float(self.w[i]) for i in range(len(names)) if not self.tasks[i].is_constraint},
             "solver_status": counts,
             "qp_failed_at": self.failed_at,
+            # steps where a joint bound's acceleration bound starts or stops binding (TSID's active set)
+            "active_set_changes": int(self.changes[self.bound_tasks].sum()),
+            "active_set_changes_per_constraint": {names[i]: int(self.changes[i]) for i in self.bound_tasks},
+            "time_active_steps": {names[i]: int(self.active_steps[i]) for i in self.bound_tasks},
             "coriolis_compensation": "by TSID's inverse dynamics (tau = M q'' + h); tau_mu is not added",
         }
         if self.spec is not None:
