@@ -97,11 +97,21 @@ def test_validate_refuses_what_tsid_cannot_express(tmp_path):
     assert CliRunner().invoke(main, ["validate", str(f)]).exit_code == 0
 
 
-@pytest.mark.parametrize("name,path", [("panda_task_switch", "schedule"), ("baxter_hands", "tasks[0]")])
+@pytest.mark.parametrize("name,path", [("panda_task_switch", "schedule"), ("baxter_hands", "tasks[0]"),
+                                       ("panda_wall", "tasks[0]")])
 def test_refuses_schedules_and_self_collision(name, path):
     with pytest.raises(ScenarioError) as exc:
         load_scenario(SCEN / f"{name}.yaml", {"projector.method": "tsid"})
     assert exc.value.path == path
+
+
+def test_refuses_continuous_joints():
+    raw = yaml.safe_load((SCEN / "arm4c_circle.yaml").read_text())
+    raw["tasks"] = [t for t in raw["tasks"] if t["kind"] != "collision"]
+    raw["projector"]["method"] = "tsid"
+    with pytest.raises(ScenarioError) as exc:
+        load_dict(raw, "arm4c.yaml", base=SCEN)
+    assert exc.value.path == "robot" and "continuous joints" in exc.value.message and "j1" in exc.value.message
 
 
 def test_refuses_no_gravity_compensation_and_unknown_weights():

@@ -61,8 +61,8 @@ examples stop.
 
 **Refused** (``validate`` and ``run``, naming the task): ``collision``,
 ``self_collision`` and ``manipulability`` tasks and any kind TSID has no counterpart of,
-a ``schedule``, and ``controller.gravity_compensation: false`` (TSID's inverse dynamics
-always contains g).
+a ``schedule``, ``controller.gravity_compensation: false`` (TSID's inverse dynamics
+always contains g), and robots with continuous joints (nq != nv: not translated yet).
 """
 
 from __future__ import annotations
@@ -128,6 +128,10 @@ class Tsid(Method):
                                       f"{', '.join(EXPRESSIBLE)})")
                 return f"tasks[{i}]", f"method tsid cannot express task {t.name!r} ({t.kind}): {why}; run it with " \
                                       "hqp or weighted instead"
+        if sc.robot.nq != sc.robot.nv:
+            cont = [j for j, c in zip(sc.robot.joint_names, sc.robot.continuous) if c]
+            return "robot", (f"method tsid does not translate continuous joints yet ({', '.join(cont)}: "
+                             "Pinocchio configuration of cos/sin); run it with hqp or weighted instead")
         if sc.schedule is not None:
             return "schedule", ("method tsid cannot express a schedule: nscli's events blend or switch tasks and "
                                 "levels during the run, which the TSID translation (a fixed set of weighted tasks) "
