@@ -215,6 +215,7 @@ def timing(res: RunResult) -> dict[str, Any]:
         "step_wall_us_median": _f(med * 1e6) if step_wall.size else None,
         "wall_time_s": res.wall_s,
         "loop_time_s": _f(loop_s) if step_wall.size else None,
+        "first_step_us": _f(step_wall[0] / 1e3) if step_wall.size else None,
         "setup_time_s": _f(max(res.wall_s - loop_s, 0.0)) if step_wall.size else None,
         "realtime_factor": _f(res.scenario.sim.dt / med) if med > 0 else None,
         "realtime_factor_overall": _f(sim_t / res.wall_s) if res.wall_s > 0 else None,

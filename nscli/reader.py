@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError, did_you_mean
+from .errors import ScenarioError, did_you_mean, short
 from .trajectory import Reference, parse_trajectory
 
 MISSING = object()
@@ -56,18 +56,18 @@ class Reader:
     def number(self, node, key, path, default=MISSING, *, positive=False, nonneg=False) -> float:
         v = self.get(node, key, path, default)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            self.fail(join(path, key), f"must be a finite number, got {v!r}")
+            self.fail(join(path, key), f"must be a finite number, got {short(v)}")
         if positive and v <= 0:
-            self.fail(join(path, key), f"must be > 0, got {v!r}")
+            self.fail(join(path, key), f"must be > 0, got {short(v)}")
         if nonneg and v < 0:
-            self.fail(join(path, key), f"must be >= 0, got {v!r}")
+            self.fail(join(path, key), f"must be >= 0, got {short(v)}")
         return float(v)
 
     def vector(self, node, key, path, length=None, default=MISSING, *, nonneg=False, what="") -> np.ndarray:
         v = self.get(node, key, path, default)
         p = join(path, key)
         if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            self.fail(p, f"must be a list of numbers, got {v!r}")
+            self.fail(p, f"must be a list of numbers, got {short(v)}")
         if length is not None and len(v) != length:
             self.fail(p, f"has {len(v)} values, expected {length}{what}")
         arr = np.array(v, dtype=float)
@@ -82,26 +82,26 @@ class Reader:
         v = self.get(node, key, path, default)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             if v < 0 or not math.isfinite(v):
-                self.fail(join(path, key), f"must be >= 0, got {v!r}")
+                self.fail(join(path, key), f"must be >= 0, got {short(v)}")
             return np.full(dim, float(v))
         return self.vector(node, key, path, dim, nonneg=True, what=what)
 
     def choice(self, node, key, path, choices, default=MISSING) -> str:
         v = self.get(node, key, path, default)
         if v not in choices:
-            self.fail(join(path, key), f"{v!r} is not valid; {did_you_mean(str(v), list(choices))}")
+            self.fail(join(path, key), f"{short(v)} is not valid; {did_you_mean(str(v), list(choices))}")
         return str(v)
 
     def boolean(self, node, key, path, default=MISSING) -> bool:
         v = self.get(node, key, path, default)
         if not isinstance(v, bool):
-            self.fail(join(path, key), f"must be true or false, got {v!r}")
+            self.fail(join(path, key), f"must be true or false, got {short(v)}")
         return v
 
     def string(self, node, key, path, default=MISSING) -> str:
         v = self.get(node, key, path, default)
         if not isinstance(v, str) or not v:
-            self.fail(join(path, key), f"must be a non-empty string, got {v!r}")
+            self.fail(join(path, key), f"must be a non-empty string, got {short(v)}")
         return v
 
     def reference(self, node: dict, path: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:

@@ -30,9 +30,13 @@ from .projectors.base import DIAGNOSTICS, LevelsOut, Problem
 from .scenario import Scenario
 from .state import State
 
-FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu)
+FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu; Controller.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
+#: a run has diverged when a task's error exceeds this many times (1 + its initial error
+#: + the span of its reference) [m, rad, units of z]: errors of a run that means anything
+#: stay below their initial error plus what the reference asks (README, "Time step and accuracy")
+ERROR_BOUND = 10.0
 
 
 @dataclass
@@ -113,14 +117,16 @@ class Controller:
         # tau_mu, unless the method's torques already compensate C(q, q') q' (e.g. tsid's inverse dynamics)
         self.comp = sc.controller.coriolis_compensation and not type(self.method).compensates_coriolis
         if self.comp:
-            g = sc.sim.gravity
-            self.state_p = State(sc.robot, g, kernels=self.kernels)
-            self.state_m = State(sc.robot, g, kernels=self.kernels)
+            self.state_p = self.state_m = None  # States at q +- h u, built if fd_configurations
+            #: tau_mu's outer configurations by kinematics at q +- h u (the former way) instead of
+            #: first order from C and the tasks' jacobian_rate: for kinds without one, and tests
+            self.fd_configurations = not all(hasattr(sc.tasks[i], "jacobian_rate") for i in self.regular)
             n = sc.robot.nv
             dims = [sc.tasks[i].dim for i in self.regular]
             self._off = compiled_compensation.offsets(dims)
             self._M3 = np.zeros((3, n, n))
             self._J3 = np.zeros((3, sum(dims), n))
+            self._Jd = np.zeros((sum(dims), n))
 
     @property
     def hierarchy(self):
@@ -130,7 +136,14 @@ class Controller:
     def tau_mu(self, state: State, evals: list | None = None) -> np.ndarray:
         """tau_mu of 2013 eq. (22); the decompositions at q and q +- h q'/|q'| in one stacked call.
 
-        ``evals`` (this step's task evaluations) saves recomputing the Jacobians at q.
+        The two outer configurations are first-order: M +- s M' and J_i +- s J_i' with
+        s = h / |q'|, M' = C + C^T (Pinocchio's C, M' - 2C skew) and J_i' the tasks'
+        ``jacobian_rate`` (analytic where Pinocchio has it), so no kinematics run at
+        other configurations; the kernel's central difference of the decomposition is then
+        its derivative along q' (``fd_configurations`` keeps the former difference of
+        M(q +- h u), J(q +- h u), the check of this one, and serves task kinds without a
+        ``jacobian_rate``). ``evals`` (this step's task evaluations) saves recomputing the
+        Jacobians at q.
         Raises LinAlgError where a level is singular (2013 assumes full-rank levels; the
         compiled kernel where its pivot is at rounding level, see
         :mod:`nscli.kernels.compensation`).
@@ -139,24 +152,49 @@ class Controller:
         speed = math.sqrt(v.dot(v))
         if speed == 0.0:
             return np.zeros(state.n)
-        u = v / speed
-        sp, sm = self.state_p, self.state_m
-        sp.update(state.t, state.q + FD_STEP * u, v, kinematics_only=True)
-        sm.update(state.t, state.q - FD_STEP * u, v, kinematics_only=True)
         tasks = self.sc.tasks
         # M and the level Jacobians at q, q+, q-, stacked (the kernel reads them as they are)
         M3, J3, off = self._M3, self._J3, self._off
-        M3[0], M3[1], M3[2] = state.M, sp.M, sm.M
+        M3[0] = state.M
         for j, i in enumerate(self.regular):
-            a, b = off[j], off[j + 1]
-            J3[0, a:b] = tasks[i].jacobian(state) if evals is None else evals[i].J
-            J3[1, a:b] = tasks[i].jacobian(sp)
-            J3[2, a:b] = tasks[i].jacobian(sm)
+            J3[0, off[j]:off[j + 1]] = tasks[i].jacobian(state) if evals is None else evals[i].J
+        if self.compiled and not self.fd_configurations:  # the first-order configurations in the kernel
+            Jd = self._Jd
+            for j, i in enumerate(self.regular):
+                Jd[off[j]:off[j + 1]] = tasks[i].jacobian_rate(state)
+            return compiled_compensation.tau_mu_first_order(state.M, state.C, J3[0], Jd, off, v, FD_STEP)
+        if self.fd_configurations:
+            self._configurations_fd(state, v / speed)
+        else:
+            s = FD_STEP / speed
+            Md = state.C + state.C.T
+            np.add(state.M, s * Md, out=M3[1])
+            np.subtract(state.M, s * Md, out=M3[2])
+            for j, i in enumerate(self.regular):
+                a, b = off[j], off[j + 1]
+                Jd = s * tasks[i].jacobian_rate(state)
+                np.add(J3[0, a:b], Jd, out=J3[1, a:b])
+                np.subtract(J3[0, a:b], Jd, out=J3[2, a:b])
         if self.compiled:
             return compiled_compensation.tau_mu_stacked(M3, J3, off, state.C, v, FD_STEP)
         dec = compensation.decompose(M3, [J3[:, off[j]:off[j + 1]] for j in range(len(self.regular))])
         return compensation.tau_mu(compensation.split(dec, 0), compensation.split(dec, 1), compensation.split(dec, 2),
                                    FD_STEP, state.M, state.C, state.v)
+
+    def _configurations_fd(self, state: State, u: np.ndarray) -> None:
+        """M3[1:], J3[1:] at q +- h u from kinematics there (two extra passes)."""
+        if self.state_p is None:
+            g = self.sc.sim.gravity
+            self.state_p = State(self.sc.robot, g, kernels=self.kernels)
+            self.state_m = State(self.sc.robot, g, kernels=self.kernels)
+        sp, sm = self.state_p, self.state_m
+        sp.update(state.t, state.q + FD_STEP * u, state.v, kinematics_only=True)
+        sm.update(state.t, state.q - FD_STEP * u, state.v, kinematics_only=True)
+        self._M3[1], self._M3[2] = sp.M, sm.M
+        tasks, off = self.sc.tasks, self._off
+        for j, i in enumerate(self.regular):
+            self._J3[1, off[j]:off[j + 1]] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
+            self._J3[2, off[j]:off[j + 1]] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
 
 
 def simulate(sc: Scenario, progress=None) -> RunResult:
@@ -167,6 +205,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     n, r = sc.robot.nv, len(sc.tasks)
     N = sc.sim.steps
     dt = sc.sim.dt
+    wall0 = time.perf_counter()
     ser = _alloc(N, n, r)
     ctl = Controller(sc)
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp, kernels=ctl.kernels)
@@ -190,7 +229,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
         (_diverged_compiled, step_kernels.saturate, step_kernels.all_finite, step_kernels.sum_levels)
         if ctl.compiled else (_diverged, _saturate, _all_finite, _sum_levels))
     applied = np.zeros(n)
-    wall0 = time.perf_counter()
+    spans = [reference_span(t) for t in sc.tasks]
+    err_bound = [math.inf] * r
     with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
         k = 0
         tasks = sc.tasks
@@ -253,14 +293,24 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 ser.top[k] = stack[0][0]
             ser.gravity[k] = state.g
             err_k, pot_k, z_k = ser.error[k], ser.potential[k], ser.z[k]
+            beyond = -1
             for i, ev in enumerate(evals):
                 e = ev.error
-                err_k[i] = math.sqrt(e.dot(e))
+                err_k[i] = ei = math.sqrt(e.dot(e))
+                if ei > err_bound[i]:
+                    beyond = i
                 pot_k[i] = ev.potential
                 z_k[i] = ev.z
                 if ev.points is not None:
                     ser.points[k, i] = ev.points
                     ser.distance[k, i] = ev.distance
+            if k == 0:
+                err_bound = [ERROR_BOUND * (1.0 + float(err_k[i]) + spans[i]) for i in range(len(tasks))]
+            elif beyond >= 0:
+                result.diverged, result.diverged_at = True, t
+                result.diverged_reason = (f"the error of {tasks[beyond].name} grew to {err_k[beyond]:.4g}, more than "
+                                          f"{ERROR_BOUND:g} (1 + initial error + reference span) = {err_bound[beyond]:.4g}")
+                break
             if energies is not None:  # the level energies are computed after the loop, all steps at once
                 energies[0][k] = state.M
                 for j, i in enumerate(regular):
@@ -287,6 +337,17 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     if k < N:
         result.series = ser.truncate(k)
     return result
+
+
+def reference_span(task) -> float:
+    """How far the task's reference moves (the norm of its range over the waypoints); 0 for constraints."""
+    ref = getattr(task, "reference", None)
+    if ref is None:
+        return 0.0
+    vals = np.asarray(ref.values, dtype=float)
+    circle = getattr(ref, "circle", None)  # a circle reference: its values hold only the start
+    extra = 2.0 * float(getattr(circle, "radius", 0.0) or 0.0) if circle is not None else 0.0
+    return float(np.linalg.norm(vals.max(axis=0) - vals.min(axis=0))) + extra
 
 
 def _sum_levels(tau_levels: np.ndarray, g: np.ndarray, with_g: bool) -> np.ndarray:

@@ -12,10 +12,19 @@ from ..recording import COMPARE_RERUN_FILE, RunData
 from ..results import atomic_write, run_dir, write_run
 from ..scenario import load_scenario
 from . import report
-from .export import check_single, export_run, file_option, target
-from .options import duration_option, out_option, parse_methods, scenario_arg
+from .export import check_single, earlier_recordings, export_run, file_option, target
+from .options import (
+    accuracy_warnings,
+    allow_coarse_option,
+    duration_option,
+    out_option,
+    parse_methods,
+    preflight,
+    scenario_arg,
+)
 from .progress import RunProgress
 from .run import EXIT_DIVERGED, overrides
+
 
 @click.command("compare")
 @scenario_arg
@@ -28,8 +37,9 @@ from .run import EXIT_DIVERGED, overrides
 @file_option("mcap", ".mcap", "Also write an MCAP log into each run folder (log.mcap; no FILE: one log per run).")
 @click.option("--figure/--no-figure", default=True, show_default=True,
               help="Write the comparison figure (comparison.png, .svg) next to comparison.csv.")
+@allow_coarse_option
 def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float | None, rerun: str | None,
-                mcap: str | None, figure: bool) -> None:
+                mcap: str | None, figure: bool, allow_coarse: bool) -> None:
     """Run SCENARIO under each method and print the metrics side by side.
 
     Writes each run like `nscli run`, and OUT/<scenario>/comparison.csv with one row
@@ -44,7 +54,9 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
       nscli compare scenarios/slider_wall.yaml --rerun --duration 2
     """
     check_single(mcap, "mcap", len(methods))
-    loaded = [load_scenario(scenario, overrides(m, duration)) for m in methods]
+    loaded = [load_scenario(scenario, overrides(m, duration, allow_coarse)) for m in methods]
+    preflight(out, loaded)
+    accuracy_warnings(loaded[:1])
     flat: dict[str, dict] = {}
     runs: list[RunData] = []
     diverged = False
@@ -53,8 +65,9 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
         for sc in loaded:
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
+            earlier = earlier_recordings(folder, None, mcap)
             _, _, doc = write_run(res, folder)
-            for line in export_run(res, doc, folder, None, mcap, prog):
+            for line in export_run(res, doc, folder, None, mcap, prog, earlier):
                 con.print(line)
             f = flatten(doc["metrics"])
             f.update({f"timing.{k}": v for k, v in doc["timing"].items()})

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-import yaml
 
 from .. import _data, registry
 from ..errors import NscliError
+from ..loading import peek_yaml
 from ..robot import RobotModel, load_robot_spec, robot_origins
 
 
@@ -86,8 +86,5 @@ def _same(a: Path, b: Path) -> bool:
 
 
 def _description(f: Path) -> str:
-    try:
-        raw = yaml.safe_load(f.read_text()) or {}
-    except (OSError, yaml.YAMLError):
-        raw = {}
+    raw = peek_yaml(f) or {}
     return " ".join(str(raw.get("description", "")).split()) if isinstance(raw, dict) else ""

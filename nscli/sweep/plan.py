@@ -5,18 +5,18 @@ from __future__ import annotations
 import copy
 import hashlib
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from ..errors import NscliError
 from ..jobs import Job, method_override
+from ..loading import read_yaml
 from ..scenario import get_key
-from .design import SweepDesign
-from .values import canon, canonical, slug
+from .design import SweepDesign, SweepError
+from .values import MAX_RUNS, canon, canonical, slug
 
 
 @dataclass(frozen=True)
@@ -56,19 +56,16 @@ def plan(design: SweepDesign) -> list[RunSpec]:
     from ..scenario import set_key
 
     design.check()
+    total = len(design.scenarios) * len(design.methods) * len(design.seeds) * math.prod(len(a.values) for a in design.grid)
+    if total > MAX_RUNS:
+        raise SweepError("sweep", "grid", f"{total} runs (scenarios x grid x methods x seeds); a sweep has at most "
+                         f"{MAX_RUNS}")
     specs: dict[str, RunSpec] = {}
     grid_keys = {a.key for a in design.grid}
     fixed = sorted(((k, canonical(v)) for k, v in dict(design.fixed).items() if k not in grid_keys),
                    key=lambda kv: kv[0])
     for path in design.scenarios:
-        try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise ScenarioError(str(path), "", f"cannot read the file: {exc.strerror or exc}") from None
-        try:
-            raw = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ScenarioError(str(path), "", f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+        raw = read_yaml(path, ScenarioError, "scenario file")
         if not isinstance(raw, dict):
             raise ScenarioError(str(path), "", "must be a mapping (a scenario file)")
         name = str(raw.get("name") or Path(path).stem)

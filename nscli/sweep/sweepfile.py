@@ -5,13 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from ..errors import did_you_mean
+from ..errors import did_you_mean, short
+from ..loading import peek_yaml, read_yaml
 from ..registry import shipped_methods
 from .design import FIGURE_METRICS, Axis, CurveFigure, SweepDesign, SweepError
 from .options import _grid_item, _variation
-from .values import _Loader, dedupe
+from .values import dedupe
 
 SWEEP_SCHEMA = 1  # the `sweep:` version of sweep files
 SWEEP_KEYS = {"sweep", "name", "description", "scenarios", "methods", "seeds", "seed", "set", "grid",
@@ -20,10 +19,7 @@ SWEEP_KEYS = {"sweep", "name", "description", "scenarios", "methods", "seeds", "
 
 def is_sweep_file(path: Path) -> bool:
     """A sweep file is a YAML mapping with a ``sweep:`` (schema) key; scenarios have ``schema:``."""
-    try:
-        raw = yaml.load(Path(path).read_text(), Loader=_Loader)  # noqa: S506
-    except (OSError, yaml.YAMLError):
-        return False
+    raw = peek_yaml(path)
     return isinstance(raw, dict) and "sweep" in raw
 
 
@@ -31,12 +27,7 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
     """Read a sweep file (format in README, "Sweeps"); scenario paths are relative to it."""
     path = Path(path)
     where = str(path)
-    try:
-        raw = yaml.load(path.read_text(), Loader=_Loader)  # noqa: S506
-    except OSError as exc:
-        raise SweepError(where, "", f"cannot read the file: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise SweepError(where, "", f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    raw = read_yaml(path, SweepError, "sweep file")
     if not isinstance(raw, dict):
         raise SweepError(where, "", "must be a mapping with `sweep: 1` and `scenarios:`")
     for k in raw:
@@ -62,6 +53,18 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
     fixed_raw = raw.get("set") or {}
     if not isinstance(fixed_raw, dict):
         raise SweepError(where, "set", "must be a mapping KEY: value")
+    for key, ok, what in (("variations", lambda x: isinstance(x, list), "a list of {key, uniform|gaussian}"),
+                          ("methods", lambda x: isinstance(x, str) or (isinstance(x, list) and all(isinstance(m, str) for m in x)),
+                           "a list of method names"),
+                          ("seed", lambda x: isinstance(x, int) and not isinstance(x, bool), "an integer"),
+                          ("figures", lambda x: isinstance(x, dict), "a mapping with `metrics` and/or `curves`")):
+        if raw.get(key) is not None and not ok(raw[key]):
+            raise SweepError(where, key, f"must be {what}, got {short(raw[key])}")
+    figs_raw = raw.get("figures") or {}
+    for key, what in (("metrics", "a list of metric names or patterns"), ("curves", "a list of {name, x, y, ...}")):
+        v = figs_raw.get(key)
+        if v is not None and not (isinstance(v, list) and (key == "curves" or all(isinstance(m, str) for m in v))):
+            raise SweepError(where, f"figures.{key}", f"must be {what}, got {short(v)}")
     variations = []
     for i, v in enumerate(raw.get("variations") or []):
         if not isinstance(v, dict) or "key" not in v or len({"uniform", "gaussian"} & set(v)) != 1:

@@ -1,7 +1,7 @@
 """Values of sweep options and files: YAML scalars, ranges, canonical forms.
 
-Option values and sweep files are read as YAML 1.2 (``1e-3`` is a float, ``2:20:10`` a
-range string, not a base-60 integer). :func:`canonical` is the form a value takes in a
+Option values and sweep files are read by :mod:`nscli.loading` (YAML 1.2 scalars: ``1e-3``
+is a float, ``2:20:10`` a range string, not a base-60 integer). :func:`canonical` is the form a value takes in a
 run id and in the run: a float with an integral value is that integer (``5.0`` -> ``5``),
 so that ``n_max=5`` and ``n_max=5.0``, or a range that happens to hit 1.0, name the same
 run.
@@ -16,37 +16,20 @@ from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
-import yaml
 
+from ..errors import short
+from ..loading import parse_yaml
 from .design import SweepError
 
-
-class _Loader(yaml.SafeLoader):
-    """YAML for sweep files and option values: no base-60 ints (``2:20:10`` stays a range
-    string), and ``1e-3`` is a float (YAML 1.2), unlike PyYAML's YAML 1.1 default."""
-
-
-_Loader.yaml_implicit_resolvers = {
-    k: [(tag, rx) for tag, rx in v if tag not in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-_Loader.add_implicit_resolver("tag:yaml.org,2002:int", re.compile(r"^[-+]?(?:0|[1-9][0-9_]*|0x[0-9a-fA-F_]+)$"),
-                              list("-+0123456789"))
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^(?:[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)"
-               r"|\.(?:nan|NaN|NAN))$"),
-    list("-+0123456789."))
-
+#: values of one range, and runs of one sweep (checked before anything is planned)
+MAX_RANGE = 10_000
+MAX_RUNS = 100_000
 _RANGE = re.compile(r"^\s*([-+.0-9eE]+)\s*:\s*([-+.0-9eE]+)\s*:\s*([0-9]+)\s*(?::\s*(lin|log)\s*)?$")
 
 
 def parse_value(text: str) -> Any:
     """One value of an option, as YAML (``0.05`` -> float, ``[1, 2]`` -> list, ``dls`` -> str)."""
-    try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        raise SweepError("value", text, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    return parse_yaml(text, "value", lambda _f, _p, msg: SweepError("value", short(text, 40), msg))
 
 
 def _number(text: str) -> int | float:
@@ -64,6 +47,8 @@ def expand_range(start: float, stop: float, num: int, log: bool = False) -> list
     """
     if num < 1:
         raise ValueError("num must be >= 1")
+    if num > MAX_RANGE:
+        raise ValueError(f"num = {num}: a range has at most {MAX_RANGE} values")
     if num == 1:
         return [start]
     if log:

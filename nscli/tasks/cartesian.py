@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..errors import did_you_mean
-from ..kernels.rotation import cartesian_eval, cartesian_jacobian
+from ..errors import did_you_mean, short
+from ..kernels.rotation import cartesian_eval, cartesian_jacobian, cartesian_jacobian_rate
 from ..state import State
 from .base import Compliance, Context, TaskEval
 
@@ -86,8 +86,9 @@ class CartesianTask(Compliance):
             rd.fail(f"{path}.frame", f"{frame!r} is not a frame of {robot.name}; {did_you_mean(frame, robot.user_frames())}")
         allowed = cls.allowed_axes
         axes = rd.get(node, "axes", path, list(allowed))
-        if not isinstance(axes, list) or not axes or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
-            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {axes!r}")
+        if not isinstance(axes, list) or not axes or not all(isinstance(a, str) for a in axes) \
+                or len(set(axes)) != len(axes) or any(a not in allowed for a in axes):
+            rd.fail(f"{path}.axes", f"must be a non-empty list of distinct axes from {list(allowed)}, got {short(axes)}")
         rows = sorted(AXES[a] for a in axes)
         npos = sum(r < 3 for r in rows)
         ref_dim = npos + (3 if any(r >= 3 for r in rows) else 0)
@@ -142,6 +143,46 @@ class CartesianTask(Compliance):
             return J
         Ainv = self._orientation(state, self.reference(state.t)[0])[2] if self.has_rot else None
         return self._jacobian(state, Ainv)
+
+    def jacobian_rate(self, state: State, h: float = 1e-6) -> np.ndarray:
+        """dJ/dt along q' with the reference held at t (what tau_mu, 2013 eq. (22), needs),
+        without kinematics at other configurations. Position rows: Pinocchio's analytic
+        frame Jacobian time variation J6'. Orientation rows J_e = J_l^-1(e) J_omega: a
+        central difference of this task's own Jacobian along the motion of (R, J6) over
+        s = h / |q'| (R -> exp3(+-s omega) R with omega = J_omega q', J6 -> J6 +- s J6'),
+        the rotation |omega| s ~ h rad as in a step h along q'/|q'|."""
+        J6d = state.frame_jacobian_rate(self.frame_id)
+        if not self.has_rot:
+            return J6d[self.rows]
+        if self.compiled:  # the same in one call (nscli.kernels.rotation.cartesian_jacobian_rate)
+            data = state.task_data(self)
+            J6, R = state.frame_jacobian(self.frame_id), self._frame(state, data)[0]
+            ref_x = self.reference(state.t)[0]
+            out = np.empty((self.dim, J6.shape[1]))
+            if not cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, data.rdbuf, self.lin, self.ang, h, out):
+                self._convert(data, ref_x, None)
+                cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, data.rdbuf, self.lin, self.ang, h, out)
+            return out
+        speed = float(np.sqrt(state.v.dot(state.v)))
+        if speed == 0.0:
+            return np.zeros((self.dim, J6d.shape[1]))
+        s = h / speed
+        J6 = state.frame_jacobian(self.frame_id)
+        R = state.frame_rotation(self.frame_id)
+        ref_x = self.reference(state.t)[0]
+        w = J6[3:] @ state.v
+        data = state.task_data(self)
+        Jp = self._jacobian_at(data, pin.exp3(s * w) @ R, J6 + s * J6d, ref_x)
+        Jm = self._jacobian_at(data, pin.exp3(-s * w) @ R, J6 - s * J6d, ref_x)
+        out = (Jp - Jm) / (2.0 * s)
+        nl = len(self.lin)
+        out[:nl] = J6d[self.lin]
+        return out
+
+    def _jacobian_at(self, data, R: np.ndarray, J6: np.ndarray, ref_x: np.ndarray) -> np.ndarray:
+        """The task Jacobian for a frame rotation R and LWA frame Jacobian J6, numpy definition."""
+        Ainv = pin.Jlog3((R @ self._rd_of(data, ref_x).T).T)
+        return np.vstack([J6[self.lin], (Ainv @ J6[3:])[self.ang]])
 
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
