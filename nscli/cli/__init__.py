@@ -37,7 +37,7 @@ COMMANDS = {
                                             "RESULTS_DIR... ."),
     "run": ("run", "run_cmd", "Simulate SCENARIO files and write metrics.json + timeseries.parquet."),
     "sweep": ("sweep", "sweep_cmd", "Run every combination of --grid values x methods x seeds over SCENARIO files."),
-    "tsid": ("tsid", "tsid_cmd", "TSID's own Python environment for `method: tsid` (setup, status)."),
+    "tsid": ("tsid", "tsid_cmd", "TSID's own Python environment for `method: tsid` (TSID cannot be installed beside pin 4)."),
     "validate": ("validate", "validate_cmd", "Check SCENARIO files: keys, values, robot, frames, joints. "
                                              "Nothing is simulated."),
     "view": ("view", "view_cmd", "Open the rerun recording of RUN_DIR (or FILE, .rrd or .mcap) in the rerun viewer."),
