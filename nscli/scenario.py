@@ -236,6 +236,9 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
     sc = Scenario(file, name, description, robot, q0, sim, tasks, proj, controller, metrics, raw, world, schedule,
                   levels, mode)
     sc.accuracy = sanity.check(sc, allow_coarse)  # q0 in the joint limits, step count, time step (nscli.sanity)
+    refused = proj.impl.refusal(sc)  # what the chosen method cannot express (e.g. tsid: collision constraints)
+    if refused is not None:
+        rd.fail(*refused)
     return sc
 
 
