@@ -360,3 +360,15 @@ def test_findings_table_is_generated():
     spec.loader.exec_module(mod)
     doc = (root / "docs" / "findings.md").read_text()
     assert mod.in_document(doc) == mod.table(), "regenerate: python docs/peer_table.py"
+
+
+@pytest.mark.parametrize("method", ["hqp", "weighted"])
+def test_refused_at_load_where_the_barrier_has_no_stiffness(method, tmp_path):
+    """validate and run refuse alike (the loader asks the chosen method), naming the key path."""
+    from nscli.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"tasks\[0\]\.stiffness.*must be > 0"):
+        load_scenario(SCEN / "panda_table.yaml", {"projector.method": method, "tasks.table_avoidance.stiffness": 0})
+    if method == "weighted":
+        with pytest.raises(ScenarioError, match=r"projector\.weights.*'nope' is not a task"):
+            load_scenario(SCEN / "panda_table.yaml", {"projector.method": method, "projector.weights": {"nope": 1.0}})

@@ -41,7 +41,7 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .hierarchy import _pinv_t_times
-from .qp import HQP, SOLVERS, BoundChanges, QPStep, active_changes, bounds, effort_bound, entry_rows
+from .qp import HQP, SOLVERS, BoundChanges, barrier_refusal, QPStep, active_changes, bounds, effort_bound, entry_rows
 
 
 class HierarchicalQP(Method):
@@ -59,6 +59,9 @@ class HierarchicalQP(Method):
     def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> HierarchicalQP:
         return cls(rd.number(node, "qp_regularization", path, 1e-9, positive=True),
                    rd.choice(node, "qp_solver", path, list(SOLVERS), "daqp"))
+
+    def refusal(self, sc) -> tuple[str, str] | None:
+        return barrier_refusal(self.name, sc)
 
     def resolver(self, problem: Problem) -> HQPResolver:
         return HQPResolver(problem, self.regularization, self.solver)

@@ -442,6 +442,17 @@ def entry_rows(step: QPStep, state: State, evals: list[TaskEval], stack, levels:
     return out
 
 
+def barrier_refusal(method: str, sc) -> tuple[str, str] | None:
+    """What the QP methods cannot run: a constraint without stiffness has no barrier
+    (k_p = 0 leaves a velocity damper, or with no damping z'' >= 0 everywhere)."""
+    for i, t in enumerate(sc.tasks):
+        if t.is_constraint and not (getattr(t, "K", 0.0) > 0.0):
+            return (f"tasks[{i}].stiffness", f"method {method} makes constraint {t.name!r} a barrier "
+                    "z'' >= -k_p (z - full) - k_d z' with k_p from its stiffness, which must be > 0 "
+                    "(0 is valid for the projector methods)")
+    return None
+
+
 #: the QP's torque bounds stay this far inside the effort limits [Nm], so that the
 #: solver's tolerance never shows as a saturated step
 BOUND_MARGIN = 1e-6
@@ -501,4 +512,4 @@ def active_changes(prev: np.ndarray | None, now: np.ndarray, changes: np.ndarray
 
 
 __all__ = ["ACTIVE_TOL", "BOUND_MARGIN", "EPS_ABS", "HQP", "QPError", "QPStep", "Row", "Solution", "active_changes",
-           "BoundChanges", "barrier_row", "bounds", "entry_rows", "level_groups", "task_row"]
+           "BoundChanges", "barrier_refusal", "barrier_row", "bounds", "entry_rows", "level_groups", "task_row"]

@@ -42,7 +42,7 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .hierarchy import _pinv_t_times
-from .qp import EPS_ABS, SOLVERS, BoundChanges, QPError, QPStep, Row, active_changes, bounds, effort_bound, entry_rows
+from .qp import EPS_ABS, SOLVERS, BoundChanges, barrier_refusal, QPError, QPStep, Row, active_changes, bounds, effort_bound, entry_rows
 
 #: weight of the slacks where the hard constraints are infeasible
 SLACK_WEIGHT = 1e6
@@ -77,15 +77,15 @@ class WeightedQP(Method):
                    rd.boolean(node, "diagnostics", path, True),
                    rd.choice(node, "qp_solver", path, list(SOLVERS), "daqp"))
 
-    def resolver(self, problem: Problem) -> WeightedResolver:
-        names = [t.name for t in problem.tasks]
+    def refusal(self, sc) -> tuple[str, str] | None:
+        names = [t.name for t in sc.tasks]
         for k in self.weights:
             if k not in names:
-                from ..errors import ScenarioError
+                return "projector.weights", f"{k!r} is not a task; tasks: {', '.join(names)}"
+        return barrier_refusal(self.name, sc)
 
-                raise ScenarioError("<scenario>", "projector.weights",
-                                    f"{k!r} is not a task; tasks: {', '.join(names)}")
-        return WeightedResolver(problem, self)
+    def resolver(self, problem: Problem) -> WeightedResolver:
+        return WeightedResolver(problem, self)  # weights' task names checked at load (refusal)
 
 
 def task_weights(problem: Problem, method: WeightedQP) -> np.ndarray:
