@@ -54,6 +54,9 @@ def plan(names: list[str], dest: Path, force: bool = False) -> list[Copy]:
         for f in sorted(base.glob("*/*.json")):
             pairs.append((f, Path("results") / "baselines" / f.relative_to(base)))
         pairs.append((_data.constraints_file(), Path("results") / _data.CONSTRAINTS))
+    for src, rel in list(pairs):  # a scenario's own robot files (`robot.urdf:` beside the data)
+        if src.suffix in (".yaml", ".yml") and rel.parent == _data.USER_SCENARIOS:
+            pairs.extend(_robot_files(src, rel))
     out: list[Copy] = []
     seen: set[Path] = set()
     for src, rel in pairs:
@@ -68,6 +71,34 @@ def plan(names: list[str], dest: Path, force: bool = False) -> list[Copy]:
         else:
             state = "replace" if force and tgt.is_file() else "conflict"
         out.append(Copy(src, rel, state))
+    return out
+
+
+def _robot_files(scenario: Path, rel: Path) -> list[tuple[Path, Path]]:
+    """The URDF a shipped scenario names by path (``robot.urdf``) and the mesh files that URDF
+    names by relative path, at the same places relative to the copied scenario."""
+    import os
+    import re
+
+    try:
+        raw = yaml.safe_load(scenario.read_text()) or {}
+    except yaml.YAMLError:
+        return []
+    urdf = (raw.get("robot") or {}).get("urdf") if isinstance(raw.get("robot"), dict) else None
+    if not isinstance(urdf, str) or Path(urdf).is_absolute():
+        return []
+    src = (scenario.parent / urdf).resolve()
+    if not src.is_file():
+        return []
+    target = Path(os.path.normpath(rel.parent / urdf))
+    if target.is_absolute() or target.parts[:1] == ("..",):
+        return []  # it would land outside the destination folder
+    out = [(src, target)]
+    for m in re.findall(r'filename="([^":]+)"', src.read_text()):
+        mf = (src.parent / m).resolve()
+        mt = Path(os.path.normpath(target.parent / m))
+        if mf.is_file() and not mt.is_absolute() and mt.parts[:1] != ("..",):
+            out.append((mf, mt))
     return out
 
 

@@ -96,7 +96,7 @@ def _plugins(reg: _Registry, group: str, base: type, attr: str, table: dict[str,
         origin = _origin(ep)
         try:
             obj = ep.load()
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # a plugin that exits at import must not end nscli
             reg.problems.append(PluginProblem(group, ep.name, origin,
                                               f"it fails to import ({type(exc).__name__}: {exc}); fix or uninstall that "
                                               "distribution"))

@@ -252,3 +252,16 @@ def test_version_of_the_package_and_the_cli_agree():
     meta = metadata.metadata("nscli")
     assert meta["License-Expression"] == "BSD-3-Clause"
     assert (Path(nscli.__file__).parent / "py.typed").is_file()
+
+
+def test_init_copies_the_robot_files_a_scenario_names(tmp_path, monkeypatch):
+    """A shipped scenario on a bare URDF (`robot.urdf: ../robots/arm4c.urdf`) is copied with
+    that URDF and the meshes it names, so the copy validates on its own."""
+    monkeypatch.chdir(tmp_path)
+    r = invoke("init", "arm4c_circle")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "robots" / "arm4c.urdf").is_file()
+    assert sorted(p.name for p in (tmp_path / "robots" / "meshes").iterdir()) == [
+        f"arm4c_link{i}.obj" for i in range(1, 5)]
+    r = invoke("validate", tmp_path / "scenarios" / "arm4c_circle.yaml")
+    assert r.exit_code == 0, r.output

@@ -44,6 +44,16 @@ COMMANDS = {
 }
 
 
+def _short_help(text: str, limit: int) -> str:
+    """The first sentence of ``text`` within ``limit`` characters (as click's own listing;
+    click.utils.make_default_short_help is deprecated for removal in click 9)."""
+    first = text.split(". ")[0].strip().rstrip(".")
+    if len(first) <= limit:
+        return first
+    cut = first[: max(limit - 3, 1)].rsplit(" ", 1)[0]
+    return cut + "..."
+
+
 class Group(click.Group):
     """The error boundary: every error becomes a one-paragraph message (exit 1), never a
     traceback. :class:`~nscli.errors.NscliError` (bad input) prints its message; an
@@ -77,7 +87,7 @@ class Group(click.Group):
                 if not cmd.hidden:
                     rows.append((name, cmd.get_short_help_str(limit)))
             else:
-                rows.append((name, click.utils.make_default_short_help(COMMANDS[name][2], limit)))
+                rows.append((name, _short_help(COMMANDS[name][2], limit)))
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 
