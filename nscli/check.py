@@ -707,12 +707,31 @@ def evaluate(spec: RunSpec, now: dict[str, Any]) -> tuple[ExpectationResult, ...
 
 
 def scenario_changes(base: dict[str, Any], now: dict[str, Any], limit: int = 6) -> list[str]:
-    """``path: old -> new`` where the resolved scenarios differ (description ignored)."""
+    """``path: old -> new`` where the resolved scenarios differ (description ignored; of the
+    ``projector`` section only the shared keys and the chosen method's own: every method's
+    defaults are resolved into each run, so a newly shipped method is no change of this run)."""
     a = {k: v for k, v in (base.get("resolved_scenario") or {}).items() if k != "description"}
     b = {k: v for k, v in (now.get("resolved_scenario") or {}).items() if k != "description"}
+    _own_projector_keys(a)
+    _own_projector_keys(b)
     diffs: list[str] = []
     _diff(a, b, "", diffs)
     return diffs[:limit] + ([f"... {len(diffs) - limit} more"] if len(diffs) > limit else [])
+
+
+def _own_projector_keys(resolved: dict[str, Any]) -> None:
+    """Keep, in place, the shared keys of ``projector`` and those of its chosen method."""
+    proj = resolved.get("projector")
+    if not isinstance(proj, dict):
+        return
+    from . import registry
+    from .scenario import PROJECTOR_KEYS
+
+    entry = registry.methods().get(str(proj.get("method")))
+    if entry is None:
+        return
+    keep = set(PROJECTOR_KEYS) | set(entry.cls.keys)
+    resolved["projector"] = {k: v for k, v in proj.items() if k in keep}
 
 
 _ABSENT = object()
