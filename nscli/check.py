@@ -530,6 +530,10 @@ def read_baseline(path: Path, spec: RunSpec | None = None) -> dict[str, Any]:
     rs = doc.get("result_schema", RESULT_SCHEMA)
     if isinstance(rs, int) and rs > RESULT_SCHEMA:
         raise BaselineError(path, f"its metrics are of result_schema {rs} > {RESULT_SCHEMA}; upgrade nscli")
+    for key in ("libraries", "host", "resolved_scenario", "timing"):
+        if key in doc and not isinstance(doc[key], dict):
+            raise BaselineError(path, f"corrupt baseline (`{key}` is {type(doc[key]).__name__}, not a mapping); "
+                                "recreate it with `nscli check --update`")
     if spec is not None and doc.get("method") not in (None, spec.method):
         raise BaselineError(path, f"holds method {doc.get('method')!r}, expected {spec.method!r}; "
                             "recreate it with `nscli check --update`")

@@ -360,3 +360,18 @@ def test_usage_errors(stored: Path, tmp_path: Path, monkeypatch):
     assert r.exit_code == 1 and "scenarios/suite.yaml" in r.output and "nscli init" in r.output
     r = invoke("check", "--help")
     assert r.exit_code == 0 and "Example" in r.output
+
+
+@pytest.mark.parametrize("key", ["libraries", "host", "resolved_scenario"])
+def test_baseline_sections_of_the_wrong_type_are_corrupt(tmp_path, key):
+    """A baseline whose `libraries`/`host`/`resolved_scenario` is not a mapping is reported
+    by file as corrupt (exit 1), not as an internal error."""
+    import json as _json
+
+    from nscli.check import BaselineError, read_baseline
+
+    doc = {"baseline_schema": 1, "metrics": {"steps": 1}, key: "x"}
+    f = tmp_path / "b.json"
+    f.write_text(_json.dumps(doc))
+    with pytest.raises(BaselineError, match=f"`{key}` is str, not a mapping"):
+        read_baseline(f)
