@@ -79,7 +79,7 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .qp import BOUND_MARGIN, active_changes
-from .weighted import task_weights
+from .weighted import parse_weights, task_weights, unknown_weight
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -114,12 +114,7 @@ class Tsid(Method):
 
     @classmethod
     def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> Tsid:
-        raw = rd.get(node, "weights", path, {})
-        wpath = f"{path}.weights"
-        if not isinstance(raw, dict):
-            rd.fail(wpath, f"must be a mapping of task names to positive weights, not {type(raw).__name__}")
-        weights = {str(k): rd.number(raw, k, wpath, positive=True) for k in raw}
-        return cls(weights, rd.number(node, "weight_ratio", path, 1e-3, positive=True))
+        return cls(parse_weights(node, rd, path), rd.number(node, "weight_ratio", path, 1e-3, positive=True))
 
     def refusal(self, sc: Scenario) -> tuple[str, str] | None:
         for i, t in enumerate(sc.tasks):
@@ -139,11 +134,7 @@ class Tsid(Method):
         if not sc.controller.gravity_compensation:
             return "controller.gravity_compensation", ("false cannot be expressed by method tsid: TSID's inverse "
                                                        "dynamics tau = M q'' + h always contains g(q)")
-        names = [t.name for t in sc.tasks]
-        for k in self.weights:
-            if k not in names:
-                return "projector.weights", f"{k!r} is not a task; tasks: {', '.join(names)}"
-        return None
+        return unknown_weight(self.weights, sc)
 
     def resolver(self, problem: Problem) -> TsidResolver:
         from ..errors import ScenarioError

@@ -65,27 +65,34 @@ class WeightedQP(Method):
 
     @classmethod
     def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> WeightedQP:
-        raw = rd.get(node, "weights", path, {})
-        wpath = f"{path}.weights"
-        if not isinstance(raw, dict):
-            rd.fail(wpath, f"must be a mapping of task names to positive weights, not {type(raw).__name__}")
-        weights = {}
-        for k in raw:
-            weights[str(k)] = rd.number(raw, k, wpath, positive=True)
-        return cls(rd.number(node, "qp_regularization", path, 1e-9, positive=True), weights,
+        return cls(rd.number(node, "qp_regularization", path, 1e-9, positive=True), parse_weights(node, rd, path),
                    rd.number(node, "weight_ratio", path, 1e-3, positive=True),
                    rd.boolean(node, "diagnostics", path, True),
                    rd.choice(node, "qp_solver", path, list(SOLVERS), "daqp"))
 
     def refusal(self, sc) -> tuple[str, str] | None:
-        names = [t.name for t in sc.tasks]
-        for k in self.weights:
-            if k not in names:
-                return "projector.weights", f"{k!r} is not a task; tasks: {', '.join(names)}"
-        return barrier_refusal(self.name, sc)
+        return unknown_weight(self.weights, sc) or barrier_refusal(self.name, sc)
 
     def resolver(self, problem: Problem) -> WeightedResolver:
         return WeightedResolver(problem, self)  # weights' task names checked at load (refusal)
+
+
+def parse_weights(node: dict, rd: Reader, path: str) -> dict[str, float]:
+    """``weights: {task: w}`` of a ``projector:`` node (positive numbers), {} by default."""
+    raw = rd.get(node, "weights", path, {})
+    wpath = f"{path}.weights"
+    if not isinstance(raw, dict):
+        rd.fail(wpath, f"must be a mapping of task names to positive weights, not {type(raw).__name__}")
+    return {str(k): rd.number(raw, k, wpath, positive=True) for k in raw}
+
+
+def unknown_weight(weights: dict[str, float], sc) -> tuple[str, str] | None:
+    """(key path, why) for a weight naming no task of ``sc``, else None."""
+    names = [t.name for t in sc.tasks]
+    for k in weights:
+        if k not in names:
+            return "projector.weights", f"{k!r} is not a task; tasks: {', '.join(names)}"
+    return None
 
 
 def task_weights(problem: Problem, method: WeightedQP) -> np.ndarray:
@@ -247,4 +254,4 @@ class WeightedResolver(Resolver):
         return out
 
 
-__all__ = ["WeightedQP", "WeightedResolver", "task_weights"]
+__all__ = ["WeightedQP", "WeightedResolver", "parse_weights", "task_weights", "unknown_weight"]
