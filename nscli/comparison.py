@@ -11,6 +11,21 @@ from __future__ import annotations
 
 from typing import Any
 
+
+def fmt(v: Any) -> str:
+    """A metric value for a table: None "-", booleans yes/no, floats to 4 digits."""
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if v == 0.0:
+            return "0"
+        return f"{v:.4g}"
+    return str(v)
+
 KEYS = ["torque_jump_max", "torque_rate_max", "torque_rate_violations", "projected_torque_rate_max",
         "feasibility_ratio_min", "tau_mu_power_max", "torque_saturation_steps"]
 LEVEL_KEYS = ["priority_leak_max", "priority_leak_max_full", "priority_leak_force_max_full", "error_final",

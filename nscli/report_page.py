@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import comparison
 from .errors import NscliError
 from .metrics import flatten
 
@@ -136,19 +137,10 @@ def esc(x: Any) -> str:
 
 
 def fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            return str(v)
-        return "0" if v == 0.0 else f"{v:.4g}"
+    """The tables' value format (:func:`nscli.comparison.fmt`), lists joined by commas."""
     if isinstance(v, (list, tuple)):
         return ", ".join(fmt(x) for x in v)
-    return str(v)
+    return comparison.fmt(v)
 
 
 def _sort_value(v: Any) -> str:
@@ -205,8 +197,6 @@ def _flat(doc: dict) -> dict[str, Any]:
 
 def compare_rows(runs: list[Run]) -> tuple[list[str], list[list[Any]]]:
     """(header, rows) of the method comparison: metric, then per method the value (ratio to the first)."""
-    from . import comparison
-
     methods = [r.method for r in runs]
     flats = [_flat(r.doc) for r in runs]
     levels = (runs[0].doc.get("metrics") or {}).get("levels") or {}

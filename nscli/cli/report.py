@@ -7,6 +7,8 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from ..comparison import fmt
+
 HEADLINE = [
     ("torque_jump_max", "Nm"),
     ("torque_rate_violations", ""),
@@ -26,18 +28,6 @@ LEVEL_KEYS = [
 ]
 
 
-def fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if v == 0.0:
-            return "0"
-        return f"{v:.4g}"
-    return str(v)
 
 
 def console() -> Console:
