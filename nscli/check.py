@@ -218,12 +218,16 @@ def resolve_tolerance(key: str, layers: Sequence[Layer]) -> Tolerance:
     Within a layer an exact key wins over globs, and a longer glob over a shorter one.
     A layer's entry replaces only the fields it gives; any entry other than
     ``ignore: true`` makes the metric compared (so a tolerance on timing enables it).
+    Wall-clock ``timing.*`` keys are matched only by patterns that name ``timing.``
+    themselves: a loose ``"*"`` on a chaotic run must not start comparing the machine's
+    load (it did: numpy kernels made a step 3x slower and failed the run).
     """
     tol = default_tolerance(key)
+    timing = key.startswith("timing.")
     for layer in layers:
         best: str | None = key if key in layer else None
         if best is None:
-            hits = [p for p in layer if fnmatch.fnmatchcase(key, p)]
+            hits = [p for p in layer if fnmatch.fnmatchcase(key, p) and (not timing or p.startswith("timing."))]
             best = max(hits, key=len) if hits else None
         if best is None:
             continue

@@ -149,6 +149,13 @@ def test_tolerance_layers():
     assert chk.resolve_tolerance("torque_jump_max", layers).rel == 0.1
     rt = chk.resolve_tolerance("timing.realtime_factor", layers)
     assert not rt.ignore and rt.rel == 0.3 and rt.direction == "higher"  # a tolerance enables timing
+    # a glob that does not name timing leaves the wall clock alone; one that does enables it
+    loose = [{"*": {"rel": 1.0, "abs": 1.0}}]
+    assert chk.resolve_tolerance("timing.step_time_us_median", loose).ignore
+    assert not chk.resolve_tolerance("torque_jump_max", loose).ignore
+    assert chk.resolve_tolerance("torque_jump_max", loose).rel == 1.0
+    on = [{"timing.*": {"rel": 2.0}}]
+    assert not chk.resolve_tolerance("timing.step_time_us_median", on).ignore
     assert chk.resolve_tolerance("levels.w.z_max", layers).ignore
 
 
