@@ -36,12 +36,15 @@ ROBOT_DIR_ENV = "NSCLI_ROBOTS"
 @functools.lru_cache(maxsize=1)
 def erd_share_dir() -> Path:
     """The ``example-robot-data`` share folder of the installed distribution (looked up
-    once per process: listing the distribution's files takes ~40 ms)."""
+    once per process: the wheel's layout first, listing the distribution's files takes ~20-40 ms)."""
     try:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError as exc:
         raise RobotError("example-robot-data is not installed (pip install example-robot-data)") from exc
-    for f in dist.files or ():
+    known = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))  # its wheel's layout
+    if (known / "package.xml").is_file() and (known / "robots").is_dir():
+        return known.resolve()
+    for f in dist.files or ():  # another layout: search its files (~20 ms)
         if f.name == "package.xml" and "example-robot-data" in f.parts:
             p = Path(str(dist.locate_file(f))).resolve().parent
             if (p / "robots").is_dir():

@@ -23,13 +23,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import compensation
-from .kernels import compensation as compiled_compensation
-from .kernels import step as step_kernels
+from .kernels import lazy
 from .plant import Plant
 from .projectors.base import DIAGNOSTICS, LevelsOut, Problem
 from .scenario import Scenario
 from .state import State
 
+compiled_compensation = lazy("compensation")  # nscli.kernels.*, imported at their first use
+step_kernels = lazy("step")
 FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu; Controller.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
@@ -123,7 +124,7 @@ class Controller:
             self.fd_configurations = not all(hasattr(sc.tasks[i], "jacobian_rate") for i in self.regular)
             n = sc.robot.nv
             dims = [sc.tasks[i].dim for i in self.regular]
-            self._off = compiled_compensation.offsets(dims)
+            self._off = np.concatenate(([0], np.cumsum(dims))).astype(np.int64)  # level row offsets
             self._M3 = np.zeros((3, n, n))
             self._J3 = np.zeros((3, sum(dims), n))
             self._Jd = np.zeros((sum(dims), n))

@@ -15,11 +15,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .kernels import check_mode
-from .kernels.step import cholesky_inverse
+from .kernels import check_mode, lazy
 from .robot import RobotModel
 
 LWA = pin.LOCAL_WORLD_ALIGNED
+ks = lazy("step")  # nscli.kernels.step, imported at its first use
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -87,7 +87,7 @@ class State:
             return
         self.g = pin.computeGeneralizedGravity(m, d, q).copy()
         if self._compiled:
-            self.L, self.Linv, ok = cholesky_inverse(self.M)
+            self.L, self.Linv, ok = ks.cholesky_inverse(self.M)
             if not ok:
                 raise np.linalg.LinAlgError("the inertia matrix is not positive definite")
         else:

@@ -1,4 +1,11 @@
-"""``nscli validate``: check scenario files without simulating."""
+"""``nscli validate``: check scenario files without simulating.
+
+Scenarios are loaded with the numpy reference kernels (``kernels="numpy"``): loading
+evaluates the model once, at q0, for the time-step estimate (:mod:`nscli.accuracy`), and
+the compiled kernels would cost more to load from numba's cache (~0.65 s) than that one
+evaluation; the two agree to rounding, so the same files are refused. ``nscli.check`` is
+imported only for a suite file (it pulls in the runner and the recorders).
+"""
 
 from __future__ import annotations
 
@@ -6,10 +13,14 @@ from pathlib import Path
 
 import click
 
-from ..check import is_suite_file, load_suite
 from ..errors import NscliError
+from ..loading import peek_yaml
 from ..scenario import load_scenario
 from .options import accuracy_warnings, scenario_args
+
+
+#: the kernel mode validate loads scenarios with (see the module doc)
+KERNELS = "numpy"
 
 
 @click.command("validate")
@@ -25,14 +36,15 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
     """
     bad = 0
     for p in scenarios:
-        if is_suite_file(p):  # a suite of `nscli check`: its file and every scenario it names
+        raw = peek_yaml(p)
+        if isinstance(raw, dict) and "suite" in raw:  # a suite of `nscli check`: its file and every scenario it names
             bad += _validate_suite(p)
             continue
-        if _is_sweep_file(p):  # a sweep file: its design, its plan, each scenario with the sweep's `set`
+        if isinstance(raw, dict) and "sweep" in raw:  # a sweep file: its design, its plan, each scenario with the sweep's `set`
             bad += _validate_sweep(p)
             continue
         try:
-            sc = load_scenario(p)
+            sc = load_scenario(p, kernels=KERNELS)
         except NscliError as exc:
             bad += 1
             click.echo(f"invalid  {exc}", err=True)
@@ -44,14 +56,6 @@ def validate_cmd(scenarios: tuple[Path, ...]) -> None:
         raise click.ClickException(f"{bad} of {len(scenarios)} file(s) invalid")
 
 
-def _is_sweep_file(p: Path) -> bool:
-    """A mapping with a `sweep:` key (nscli.sweep is imported only for such files: it pulls in pandas)."""
-    from ..loading import peek_yaml
-
-    raw = peek_yaml(p)
-    return isinstance(raw, dict) and "sweep" in raw
-
-
 def _validate_sweep(p: Path) -> int:
     from ..sweep import load_sweep_file, plan
 
@@ -59,7 +63,7 @@ def _validate_sweep(p: Path) -> int:
         design = load_sweep_file(p)
         runs = plan(design)
         for f in design.scenarios:
-            load_scenario(f, dict(design.fixed))
+            load_scenario(f, dict(design.fixed), kernels=KERNELS)
     except NscliError as exc:
         click.echo(f"invalid  {exc}", err=True)
         return 1
@@ -68,6 +72,8 @@ def _validate_sweep(p: Path) -> int:
 
 
 def _validate_suite(p: Path) -> int:
+    from ..check import load_suite
+
     try:
         suite = load_suite(p)
     except NscliError as exc:

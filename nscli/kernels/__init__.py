@@ -22,6 +22,12 @@ helper module could leave stale compiled code behind after an edit. That is why 
 loops for small linear algebra (products, LU with partial pivoting, Cholesky) stand in
 more than one module; tests/test_kernels.py checks that no module imports another's.
 
+**Imported at first use.** numba itself (with the part of scipy it loads) takes about
+0.3 s to import, so the modules that call kernels hold a :func:`lazy` handle
+(``ks = kernels.lazy("step")``, then ``ks.compliance_force(...)``) that imports the kernel
+module, and numba, the first time one of its names is read: ``nscli validate`` and runs
+under ``NSCLI_KERNELS=numpy`` never import numba (tests/test_lazy_imports.py).
+
 The two agree to rounding (tested per kernel in tests/test_kernel*.py, and on whole runs
 in tests/test_kernels.py);
 metrics and baselines are those of the compiled kernels. No ``fastmath``: IEEE
@@ -31,11 +37,11 @@ arithmetic, so runs stay bitwise deterministic on one machine.
 from __future__ import annotations
 
 import contextlib
+import importlib
 import os
 import sys
 from pathlib import Path
-
-import numba
+from typing import Any
 
 MODES = ("compiled", "numpy")
 
@@ -95,7 +101,36 @@ def cache_is_warm() -> bool | None:
 
 def njit(fn):
     """numba.njit with the project's settings: cached, IEEE math, numpy's error model."""
+    import numba
+
     return numba.njit(**OPTIONS)(fn)
 
 
-__all__ = ["MODES", "OPTIONS", "cache_is_warm", "check_mode", "compiled", "mode", "njit", "using"]
+class Lazy:
+    """A kernel module of this package, imported when one of its names is first read.
+
+    After that first read the module's names are this object's own attributes, so a call
+    through it (``kd.evaluate(...)``) costs one attribute lookup, as through the module.
+    """
+
+    def __init__(self, name: str) -> None:
+        self.__dict__["_name"] = name
+
+    def __getattr__(self, attr: str) -> Any:  # only for names not yet copied
+        module = importlib.import_module(f"{__name__}.{self._name}")
+        self.__dict__.update((k, v) for k, v in vars(module).items() if not k.startswith("__"))
+        try:
+            return self.__dict__[attr]
+        except KeyError:
+            raise AttributeError(f"kernel module {self._name!r} has no {attr!r}") from None
+
+    def __repr__(self) -> str:
+        return f"<lazy kernel module {__name__}.{self._name}>"
+
+
+def lazy(name: str) -> Lazy:
+    """The kernel module ``nscli.kernels.<name>``, imported at its first use (see the module doc)."""
+    return Lazy(name)
+
+
+__all__ = ["MODES", "OPTIONS", "Lazy", "cache_is_warm", "check_mode", "compiled", "lazy", "mode", "njit", "using"]

@@ -16,11 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..activation import Activation
-from ..kernels import hierarchy as kh
+from ..kernels import lazy
 from ..reader import Reader
 from ..tasks.base import Task, TaskEval
 from .hierarchy import ActivationRule
 
+
+kh = lazy("hierarchy")  # nscli.kernels.hierarchy, imported at its first use
 
 class Continuous(ActivationRule):
     name = "continuous"

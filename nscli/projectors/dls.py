@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels import hierarchy as kh
+from ..kernels import lazy
 from ..reader import Reader
 from .hierarchy import ActivationRule, binary_gate
 
+
+kh = lazy("hierarchy")  # nscli.kernels.hierarchy, imported at its first use
 
 class DampedLeastSquares(ActivationRule):
     name = "dls"

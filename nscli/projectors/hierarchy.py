@@ -42,11 +42,12 @@ from abc import abstractmethod
 
 import numpy as np
 
-from ..kernels import check_mode
-from ..kernels import hierarchy as compiled_hierarchy
+from ..kernels import check_mode, lazy
 from ..state import State
 from ..tasks.base import Task, TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
+
+compiled_hierarchy = lazy("hierarchy")  # nscli.kernels.hierarchy, imported at its first use
 
 
 class ActivationRule(Method):
@@ -136,9 +137,10 @@ class Hierarchy(Resolver):
         self.r = len(tasks)
         #: level of each task (non-decreasing); tasks with equal numbers share a level
         self.levels = list(range(1, self.r + 1)) if levels is None else list(levels)
-        code, prm = projector.kernel_rule()
+        compiled = check_mode(kernels) == "compiled"
+        code, prm = projector.kernel_rule() if compiled else (-1, ())  # the numpy path needs no rule code
         #: compute() runs the compiled kernel (:mod:`nscli.kernels.hierarchy`) unless kernels="numpy"
-        self.compiled = check_mode(kernels) == "compiled" and code >= 0
+        self.compiled = compiled and code >= 0
         self._rule = (code, np.array(prm + (0.0,) * (3 - len(prm)), dtype=float))
         self._fixed = (np.arange(self.r), np.ones(self.r), np.array(self.levels))
         self._off = _row_offsets([t.dim for t in tasks])

@@ -39,8 +39,7 @@ import numpy as np
 
 from .. import activation as act_mod
 from ..activation import Activation
-from ..kernels import check_mode
-from ..kernels.step import compliance_force
+from ..kernels import check_mode, lazy
 from ..reader import MISSING, Reader
 from ..state import State
 
@@ -51,6 +50,7 @@ if TYPE_CHECKING:
 #: keys every task node may have besides those of its kind
 COMMON_KEYS = frozenset({"name", "kind", "stiffness", "damping", "level"})
 FD_DRIFT = 1e-6  # [s] step of the default J' v (Task.drift)
+ks = lazy("step")  # nscli.kernels.step, imported at its first use
 
 
 class TaskEval(NamedTuple):
@@ -173,7 +173,7 @@ class Compliance(Task):
 
     def force(self, err: np.ndarray, xdot_err: np.ndarray) -> tuple[np.ndarray, float]:
         if self.compiled:
-            return compliance_force(self.K, self.D, err, xdot_err)
+            return ks.compliance_force(self.K, self.D, err, xdot_err)
         F = -self.K * err - self.D * xdot_err
         return F, 0.5 * float(err @ (self.K * err))
 

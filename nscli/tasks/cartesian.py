@@ -27,11 +27,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import did_you_mean, short
-from ..kernels.rotation import cartesian_eval, cartesian_jacobian, cartesian_jacobian_rate
+from ..kernels import lazy
 from ..state import State
 from .base import Compliance, Context, TaskEval
 
 AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
+kr = lazy("rotation")  # nscli.kernels.rotation, imported at its first use
 _H = 1e-6  # step of the omega_d finite difference of a moving rpy reference
 POSITION_AXES = ("x", "y", "z")
 ORIENTATION_AXES = ("rx", "ry", "rz")
@@ -137,9 +138,9 @@ class CartesianTask(Compliance):
             R = self._frame(state, data)[0]
             ref_x = self.reference(state.t)[0]
             J = np.empty((self.dim, J6.shape[1]))
-            if not cartesian_jacobian(R, J6, ref_x, data.rdbuf, self.lin, self.ang, J):
+            if not kr.cartesian_jacobian(R, J6, ref_x, data.rdbuf, self.lin, self.ang, J):
                 self._convert(data, ref_x, None)
-                cartesian_jacobian(R, J6, ref_x, data.rdbuf, self.lin, self.ang, J)
+                kr.cartesian_jacobian(R, J6, ref_x, data.rdbuf, self.lin, self.ang, J)
             return J
         Ainv = self._orientation(state, self.reference(state.t)[0])[2] if self.has_rot else None
         return self._jacobian(state, Ainv)
@@ -159,9 +160,9 @@ class CartesianTask(Compliance):
             J6, R = state.frame_jacobian(self.frame_id), self._frame(state, data)[0]
             ref_x = self.reference(state.t)[0]
             out = np.empty((self.dim, J6.shape[1]))
-            if not cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, data.rdbuf, self.lin, self.ang, h, out):
+            if not kr.cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, data.rdbuf, self.lin, self.ang, h, out):
                 self._convert(data, ref_x, None)
-                cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, data.rdbuf, self.lin, self.ang, h, out)
+                kr.cartesian_jacobian_rate(R, J6, J6d, state.v, ref_x, data.rdbuf, self.lin, self.ang, h, out)
             return out
         speed = float(np.sqrt(state.v.dot(state.v)))
         if speed == 0.0:
@@ -214,10 +215,10 @@ class CartesianTask(Compliance):
         J6 = state.frame_jacobian(self.frame_id)
         m = self.dim
         J, F, err = np.empty((m, J6.shape[1])), np.empty(m), np.empty(m)
-        V, status = cartesian_eval(R, p, J6, state.v, ref_x, ref_v, data.rdbuf, -1.0, self.lin, self.ang,
+        V, status = kr.cartesian_eval(R, p, J6, state.v, ref_x, ref_v, data.rdbuf, -1.0, self.lin, self.ang,
                                    self.K, self.D, J, F, err)
         if status:
-            V = cartesian_eval(R, p, J6, state.v, ref_x, ref_v, data.rdbuf, self._convert(data, ref_x, ref_v),
+            V = kr.cartesian_eval(R, p, J6, state.v, ref_x, ref_v, data.rdbuf, self._convert(data, ref_x, ref_v),
                                self.lin, self.ang, self.K, self.D, J, F, err)[0]
         return TaskEval(J, F, err, V)
 

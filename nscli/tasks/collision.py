@@ -34,12 +34,14 @@ import pinocchio as pin
 
 from ..errors import did_you_mean
 from ..geometry import Blend, FclObject, blend, capsule_box_features, capsules_box_batch, pair_blend, pair_distance
-from ..kernels import distance as kd
+from ..kernels import lazy
 from ..robot import Body
 from ..state import State
 from ..world import Obstacle
 from .base import Context, TaskEval, UnilateralConstraint
 from .distance_plan import Plan, PlanData
+
+kd = lazy("distance")  # nscli.kernels.distance, imported at its first use
 
 WITNESS_BAND = 0.01  # default delta [m] of the smooth witnesses (nscli.geometry.blend): bias <= delta/4
 

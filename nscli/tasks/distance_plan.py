@@ -14,10 +14,12 @@ import ctypes
 import numpy as np
 
 from ..geometry import Shape
-from ..kernels import distance as kd
+from ..kernels import lazy
 from ..robot import Body
 from ..state import State
 from ..world import Obstacle
+
+kd = lazy("distance")  # nscli.kernels.distance (its constants name the layout), imported at its first use
 
 
 class Plan:

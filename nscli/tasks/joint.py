@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import did_you_mean
-from ..kernels.step import joint_compliance
+from ..kernels import lazy
 from ..state import State
 from .base import Compliance, Context, TaskEval
+
+ks = lazy("step")  # nscli.kernels.step, imported at its first use
 
 
 def joint_units(robot, idx) -> tuple[str, str]:
@@ -63,7 +65,7 @@ class JointTask(Compliance):
     def evaluate(self, state: State) -> TaskEval:
         ref_x, ref_v = self.reference(state.t)
         if self.compiled:
-            err, F, V = joint_compliance(state.q, state.v, self.idx, ref_x, ref_v, self.K, self.D)
+            err, F, V = ks.joint_compliance(state.q, state.v, self.idx, ref_x, ref_v, self.K, self.D)
             return TaskEval(self.J, F, err, V)
         err = state.q[self.idx] - ref_x
         F, V = self.force(err, state.v[self.idx] - ref_v)

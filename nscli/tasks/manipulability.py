@@ -17,10 +17,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import did_you_mean
-from ..kernels.kinematics import manipulability
+from ..kernels import lazy
 from ..state import State
 from .base import Context, TaskEval, UnilateralConstraint
 from .cartesian import CartesianTask
+
+kk = lazy("kinematics")  # nscli.kernels.kinematics, imported at its first use
 
 
 class Manipulability(UnilateralConstraint):
@@ -50,7 +52,7 @@ class Manipulability(UnilateralConstraint):
     def measure(self, state: State) -> tuple[float, np.ndarray]:
         """(w, dw/dq) at ``state`` (compiled: :func:`nscli.kernels.kinematics.manipulability`)."""
         if self.compiled:
-            return manipulability(state.frame_jacobian(self.of.frame_id), self.of.rows)
+            return kk.manipulability(state.frame_jacobian(self.of.frame_id), self.of.rows)
         return self.measure_reference(state)
 
     def measure_reference(self, state: State) -> tuple[float, np.ndarray]:

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from nscli.kernels import hierarchy as kh
+from nscli.kernels import lazy
 from nscli.projectors.hierarchy import ActivationRule
+
+kh = lazy("hierarchy")  # nscli.kernels.hierarchy, imported at its first use (numba only when a run needs it)
 
 
 class Threshold(ActivationRule):
