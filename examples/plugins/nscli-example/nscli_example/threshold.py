@@ -14,10 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from nscli.kernels import lazy
 from nscli.projectors.hierarchy import ActivationRule
-
-kh = lazy("hierarchy")  # nscli.kernels.hierarchy, imported at its first use (numba only when a run needs it)
 
 
 class Threshold(ActivationRule):
@@ -46,4 +43,6 @@ class Threshold(ActivationRule):
         return (sigma >= self.epsilon).astype(float)
 
     def kernel_rule(self):
+        from nscli.kernels import hierarchy as kh  # here, not at import: it imports numba (~0.3 s)
+
         return kh.DISCONTINUOUS, (self.epsilon,)  # the gate above, the direction rule of eq. (12)
