@@ -44,6 +44,19 @@ def test_pool_workers_are_reused_and_warm_up_once(monkeypatch):
     assert [o.doc["metrics"] for o in serial] == [o.doc["metrics"] for o in out[:2]]  # same results in-process
 
 
+def test_forkserver_preload_runs_the_default_warm_up():
+    """The pool's forkserver imports nscli.jobs.preload last: it runs the default warm-up
+    there (kernels loaded once), and workers forked from it find it done."""
+    from nscli.jobs import engines
+
+    assert engines.PRELOAD[-1] == "nscli.jobs.preload"
+    code = ("import sys\nimport nscli.jobs.preload\nfrom nscli.jobs import worker\n"
+            "print(sorted(worker._done) == sorted(worker.WARM_UP), 'nscli.kernels.hierarchy' in sys.modules,"
+            " worker.warm_up_once() is None)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "True", "True"], out.stdout + out.stderr
+
+
 def _session(sid: int) -> list[int]:
     """Live processes of session ``sid`` (zombies excluded): the driver and all it started."""
     pids = []

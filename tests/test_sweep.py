@@ -195,3 +195,27 @@ def test_killed_sweep_resumes_without_loss_or_rerun(tmp_path):
     assert len(t) == 12 and t["run_id"].is_unique and set(t["status"]) == {"ok"}
     assert sorted(t["tasks.wall.activation.n_max"]) == list(range(1, 13))
     assert not list(root.rglob("*.tmp"))
+
+
+def test_figures_drawn_side_by_side_are_the_serial_ones(tmp_path):
+    """make_figures(processes=2) draws in a second process (forked from the pool's
+    forkserver) what processes=1 draws here: the same files, byte for byte."""
+    design = sw.with_options(sw.SweepDesign(name="slider_wall", scenarios=(SLIDER,)),
+                             grid=[sw.parse_grid_option("tasks.wall.activation.n_max=2,20")],
+                             fixed=[("sim.duration", 0.3)], methods=["continuous", "discontinuous"])
+    res = sw.run_sweep(design, tmp_path / "runs", sw.SerialEngine(), figures=False)
+    assert len(res.table) == 4
+    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
+    a, _ = sw.make_figures(res.table, design, serial, processes=1)
+    b, _ = sw.make_figures(res.table, design, parallel, processes=2)
+    assert [p.relative_to(serial) for p in a] == [p.relative_to(parallel) for p in b]
+    assert len(a) == 2  # vs_<n_max>.png, box.png
+    for pa, pb in zip(a, b, strict=True):
+        assert pa.read_bytes() == pb.read_bytes(), pa.name
+
+
+def test_cli_default_out_is_the_sweep_packages():
+    """nscli.cli.sweep spells the default --out itself (importing nscli.sweep pulls in pandas)."""
+    from nscli.cli import sweep as cli_sweep
+
+    assert cli_sweep.DEFAULT_OUT == sw.DEFAULT_OUT

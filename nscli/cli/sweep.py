@@ -1,7 +1,9 @@
 """``nscli sweep``: parameter grids and seeded variations over scenarios and methods.
 
 The logic is in :mod:`nscli.sweep` (and :mod:`nscli.jobs`, the engines); this module
-parses options, picks the engine and shows progress.
+parses options, picks the engine and shows progress. It imports :mod:`nscli.sweep`
+(pandas, the scenario loader) only after it has started the local pool's forkserver,
+whose own imports then run alongside (:func:`nscli.jobs.start_forkserver`).
 """
 
 from __future__ import annotations
@@ -12,12 +14,9 @@ from collections import Counter
 from pathlib import Path
 
 import click
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .. import registry
-from .. import sweep as sw
-from . import progress, report, streams
-from .run import EXIT_DIVERGED
+#: ``nscli.sweep.DEFAULT_OUT`` (not imported here: it pulls in pandas; tests/test_sweep.py checks they agree)
+DEFAULT_OUT = Path("results") / "sweeps"
 
 
 def _cores() -> int:
@@ -31,10 +30,18 @@ def _methods(ctx, param, value: str | None):
     if value is None:
         return None
     methods = [m.strip() for m in value.split(",") if m.strip()]
-    bad = [m for m in methods if m not in registry.methods()]
-    if bad or not methods:
-        raise click.BadParameter(f"{', '.join(bad) or value!r}: choose from {', '.join(registry.methods())}")
+    if not methods:
+        raise click.BadParameter(f"{value!r}: give comma-separated method names")
     return methods
+
+
+def _check_methods(methods: list[str] | None) -> None:
+    from .. import registry
+
+    bad = [m for m in methods or () if m not in registry.methods()]
+    if bad:
+        raise click.BadParameter(f"{', '.join(bad)}: choose from {', '.join(registry.methods())}",
+                                 param_hint="'--methods'")
 
 
 @click.command("sweep")
@@ -58,7 +65,7 @@ def _methods(ctx, param, value: str | None):
               metavar="S", help="With --scheduler: stop (keeping the finished runs) when no Dask worker has been "
                                 "connected for S seconds.")
 @click.option("--name", default=None, help="Sweep name: OUT/<name>/. [default: the sweep file's, else the scenarios']")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=sw.DEFAULT_OUT, show_default=True,
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT, show_default=True,
               help="Root folder: OUT/<sweep>/runs/<run-id>/, table.parquet, table.csv, figures/.")
 @click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Override sim.duration [s] (same as --set sim.duration=S).")
@@ -86,6 +93,18 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     """
     if workers and scheduler:
         raise click.UsageError("give --workers (local pool) or --scheduler (Dask cluster), not both")
+    n = workers or _cores()
+    if not scheduler and n > 1:
+        from ..jobs import start_forkserver
+
+        start_forkserver()  # its imports (~0.8 s) run while this process imports what follows
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from .. import sweep as sw
+    from . import progress, report, streams
+    from .run import EXIT_DIVERGED
+
+    _check_methods(methods)
     files = [p for p in inputs if sw.is_sweep_file(p)]
     if files and len(inputs) > 1:
         raise click.UsageError(f"{files[0]} is a sweep file: give it alone (its `scenarios:` lists the scenarios)")
@@ -104,7 +123,6 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
         engine: sw.Engine = sw.DaskEngine(scheduler, worker_timeout=worker_timeout)
         where = f"on the Dask scheduler {scheduler}"
     else:
-        n = workers or _cores()
         engine = sw.SerialEngine() if n == 1 else sw.PoolEngine(n)
         where = "in this process" if n == 1 else f"on {n} local worker processes"
 

@@ -6,12 +6,12 @@
 - :mod:`nscli.jobs.worker`: worker processes warmed up once and reused, dying with their driver.
 """
 
-from .engines import DaskEngine, Engine, EngineError, PoolEngine, SerialEngine, pool_context, run_ordered
+from .engines import DaskEngine, Engine, EngineError, PoolEngine, SerialEngine, pool_context, run_ordered, start_forkserver
 from .job import DIVERGED, FAILED, METHOD_KEY, OK, Job, Lost, Outcome, execute, kernel_mode_here, method_override
 from .worker import WARM_UP, add_warm_up
 
 __all__ = [
     "DIVERGED", "FAILED", "METHOD_KEY", "OK", "WARM_UP", "DaskEngine", "Engine", "EngineError", "Job", "Lost",
     "Outcome", "PoolEngine", "SerialEngine", "add_warm_up", "execute", "kernel_mode_here", "method_override",
-    "pool_context", "run_ordered",
+    "pool_context", "run_ordered", "start_forkserver",
 ]

@@ -22,8 +22,9 @@ from .job import Job, Lost, Outcome, execute
 
 Result = tuple[Job, "Outcome | Lost"]
 
-#: imported once in the forkserver, so that forked workers start with them loaded
-PRELOAD = ["nscli.jobs", "nscli.runner", "nscli.scenario", "nscli.results"]
+#: imported once in the forkserver, so that forked workers start with them loaded; the last
+#: runs the warm-up there (:mod:`nscli.jobs.preload`: the compiled kernels loaded once, not per worker)
+PRELOAD = ["nscli.jobs", "nscli.runner", "nscli.scenario", "nscli.results", "nscli.jobs.preload"]
 
 
 class EngineError(NscliError):
@@ -61,6 +62,18 @@ def pool_context() -> mp.context.BaseContext:
         ctx.set_forkserver_preload(PRELOAD)  # only before the forkserver's first start
         return ctx
     return mp.get_context("spawn")  # pragma: no cover - not Linux
+
+
+def start_forkserver() -> None:
+    """Start the forkserver now, if the pool uses one: it imports :data:`PRELOAD` and warms
+    up (~1.3 s) before it can fork the first worker, so starting it first lets that overlap with what
+    the caller still imports and plans (``nscli sweep`` calls it before importing pandas).
+    Later pools fork from the same server."""
+    ctx = pool_context()
+    if ctx.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
 
 
 class PoolEngine:

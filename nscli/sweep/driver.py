@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,6 +17,7 @@ from ..jobs import FAILED, Engine, Lost, Outcome, kernel_mode_here
 from ..jobs import execute as execute_job
 from .design import SweepDesign
 from .figures import make_figures
+from .figures import preload as preload_figures
 from .plan import RunSpec, plan
 from .storage import read_record, runs_dir, sweep_root, write_outcome
 from .sweepfile import SWEEP_SCHEMA
@@ -79,6 +81,11 @@ def run_sweep(design: SweepDesign, out: Path, engine: Engine, *, retry_failed: b
     by_id = {s.run_id: s for s in todo}
     kernels = kernel_mode_here()
     it = engine.run([s.job(kernels) for s in todo])
+    # matplotlib imported while the first runs start (a local pool's workers fork once its
+    # forkserver has warmed up), not after the last one
+    pre = threading.Thread(target=preload_figures, name="nscli-figures-import", daemon=True) if figures else None
+    if pre is not None:
+        pre.start()
     try:
         for job, outcome in it:
             spec = by_id[job.key]
@@ -101,7 +108,11 @@ def run_sweep(design: SweepDesign, out: Path, engine: Engine, *, retry_failed: b
     files = list(write_table(table, root))
     warnings: list[str] = []
     if figures and len(table):
-        figs, warnings = make_figures(table, design, root)
+        if pre is not None:
+            pre.join()
+        # the pool's processes are idle now: they draw the figures side by side
+        processes = getattr(engine, "workers", 1) if engine.name == "pool" else 1
+        figs, warnings = make_figures(table, design, root, processes=processes)
         files += figs
     return SweepResult(root, prog, table, tuple(files), time.perf_counter() - t0, tuple(warnings))
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -93,78 +94,132 @@ def _yscale(ax: Any, values: Iterable[float]) -> None:
         ax.set_ylim(bottom=0.0)
 
 
-def make_figures(table: pd.DataFrame, design: SweepDesign, root: Path) -> tuple[list[Path], list[str]]:
-    """figures/vs_<param>.png per numeric grid axis, figures/box.png, and the design's curves."""
-    from matplotlib.figure import Figure  # no pyplot: no global state, Agg canvas
+def make_figures(table: pd.DataFrame, design: SweepDesign, root: Path,
+                 processes: int = 1) -> tuple[list[Path], list[str]]:
+    """figures/vs_<param>.png per numeric grid axis, figures/box.png, and the design's curves.
 
-    fdir = root / "figures"
-    files: list[Path] = []
-    warnings: list[str] = []
+    ``processes`` > 1 draws them side by side: this process draws the first, each other
+    process (forked from the local pool's forkserver, :func:`nscli.jobs.pool_context`) one
+    of the rest; matplotlib takes ~0.6 s for a figure of eight panels, most of it laying
+    out and drawing text. The files are the same either way (tests/test_sweep.py).
+    """
+    todo = figure_list(table, design)
+    if processes > 1 and len(todo) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        from ..jobs import pool_context
+        from ..jobs.worker import init_pool_worker
+
+        with ProcessPoolExecutor(min(processes, len(todo)) - 1, mp_context=pool_context(),
+                                 initializer=init_pool_worker, initargs=(os.getpid(), ())) as ex:
+            futs = [ex.submit(draw_figure, item, table, design, root) for item in todo[1:]]
+            done = [draw_figure(todo[0], table, design, root)] + [f.result() for f in futs]
+    else:
+        done = [draw_figure(item, table, design, root) for item in todo]
+    files = [path for path, _ in done if path is not None]
+    return files, [w for _, warn in done for w in warn]
+
+
+def preload() -> None:
+    """Import matplotlib's figure and Agg canvas (~0.3 s; the sweep driver does it while its runs go)."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+
+def figure_list(table: pd.DataFrame, design: SweepDesign) -> list[tuple[str, Any]]:
+    """The figures of :func:`make_figures`, each ("vs", grid key) | ("box", None) | ("curve", index)."""
     ok = table[table["status"] == OK]
+    metrics = metric_columns(table, design.figure_metrics)
+    methods = [m for m in design.methods if m in set(ok["method"])]
+    out: list[tuple[str, Any]] = []
+    if metrics and methods:
+        out += [("vs", a.key) for a in design.grid if a.key in ok and pd.api.types.is_numeric_dtype(ok[a.key])
+                and ok[a.key].nunique() > 1]
+        out.append(("box", None))
+    return out + [("curve", i) for i in range(len(design.curves))]
+
+
+def draw_figure(item: tuple[str, Any], table: pd.DataFrame, design: SweepDesign,
+                root: Path) -> tuple[Path | None, list[str]]:
+    """Draw and write one figure of :func:`figure_list`: (its file or None, warnings)."""
+    kind, what = item
+    ok = table[table["status"] == OK]
+    if kind == "curve":
+        return _curve_figure(ok, design.curves[what], design, root)
     not_shown = int((table["status"] != OK).sum())
     metrics = metric_columns(table, design.figure_metrics)
     methods = [m for m in design.methods if m in set(ok["method"])]
-    axes = [a.key for a in design.grid if a.key in ok and pd.api.types.is_numeric_dtype(ok[a.key])
-            and ok[a.key].nunique() > 1]
     note = f" ({not_shown} diverged/failed runs not shown)" if not_shown else ""
-    if metrics and methods:
-        ncol = 2 if len(metrics) > 1 else 1
-        nrow = math.ceil(len(metrics) / ncol)
-        for p in axes:
-            others = [a.key for a in design.grid if a.key != p and a.key in ok and ok[a.key].nunique() > 1]
-            combos = ok[others].drop_duplicates().to_dict("records") if others else [{}]
-            split = len(combos) * len(methods) <= 8
-            fig = Figure(figsize=(6.4 * ncol, 3.2 * nrow + 0.6), layout="constrained")
-            for i, mcol in enumerate(metrics):
-                ax = fig.add_subplot(nrow, ncol, i + 1)
-                for m in methods:
-                    for combo in (combos if split else [{}]):
-                        sel = ok[ok["method"] == m]
-                        for k, v in combo.items():
-                            sel = sel[sel[k] == v]
-                        g = sel.groupby(p)[mcol].agg(["median", "min", "max"]).dropna()
-                        if g.empty:
-                            continue
-                        label = m + "".join(f", {k.split('.')[-1]}={v:g}" if isinstance(v, (int, float)) else f", {v}"
-                                            for k, v in combo.items())
-                        (line,) = ax.plot(g.index, g["median"], marker="o", ms=3, label=label)
-                        if (g["max"] > g["min"]).any():
-                            ax.fill_between(g.index, g["min"], g["max"], color=line.get_color(), alpha=0.2, lw=0)
-                ax.set_xlabel(key_label(p))
-                ax.set_ylabel(metric_label(mcol), fontsize=8)
-                if _log_ok(ok[p], 10):
-                    ax.set_xscale("log")
-                grid_values = sorted(ok[p].dropna().unique())
-                if len(grid_values) <= 12:  # the swept values as ticks, in plain numbers
-                    ax.set_xticks(grid_values, [f"{v:g}" for v in grid_values])
-                    ax.xaxis.set_minor_formatter("")
-                _yscale(ax, ok[mcol])
-                _integer_ticks(ax, mcol)
-                ax.grid(True, alpha=0.3)
-                if i == 0:
-                    ax.legend(fontsize=7)
-            seeds = ok["seed"].nunique() if "seed" in ok else 1
-            spread = ("seeds" if seeds > 1 else "") if split else \
-                ("seeds and the other swept parameters" if seeds > 1 else "the other swept parameters")
-            how = f"median, band: min-max over {spread}" if spread else "one run per point"
-            fig.suptitle(f"{design.name}: metrics vs {key_label(p)} ({how}){note}", fontsize=10)
-            files.append(_save(fig, fdir / f"vs_{slug(p)}.png"))
-        fig = Figure(figsize=(4.2 * ncol, 3.0 * nrow + 0.6), layout="constrained")
-        for i, mcol in enumerate(metrics):
-            ax = fig.add_subplot(nrow, ncol, i + 1)
-            data = [ok.loc[ok["method"] == m, mcol].dropna().to_numpy(dtype=float) for m in methods]
-            ax.boxplot(data, tick_labels=methods)
-            ax.set_title(metric_label(mcol), fontsize=8)
-            _yscale(ax, np.concatenate(data) if data else [])
-            _integer_ticks(ax, mcol)
-            ax.grid(True, axis="y", alpha=0.3)
-        fig.suptitle(f"{design.name}: distribution per method over {len(ok)} runs{note}", fontsize=10)
-        files.append(_save(fig, fdir / "box.png"))
-    for cv in design.curves:
-        path, warn = _curve_figure(ok, cv, design, root)
-        files += [path] if path else []
-        warnings += warn
-    return files, warnings
+    if kind == "vs":
+        return _vs_figure(ok, design, what, metrics, methods, note, root), []
+    return _box_figure(ok, design, metrics, methods, note, root), []
+
+
+def _vs_figure(ok: pd.DataFrame, design: SweepDesign, p: str, metrics: list[str], methods: list[str], note: str,
+               root: Path) -> Path:
+    """Metrics vs grid key ``p`` per method: median line, min-max band."""
+    from matplotlib.figure import Figure  # no pyplot: no global state, Agg canvas
+
+    ncol = 2 if len(metrics) > 1 else 1
+    nrow = math.ceil(len(metrics) / ncol)
+    others = [a.key for a in design.grid if a.key != p and a.key in ok and ok[a.key].nunique() > 1]
+    combos = ok[others].drop_duplicates().to_dict("records") if others else [{}]
+    split = len(combos) * len(methods) <= 8
+    fig = Figure(figsize=(6.4 * ncol, 3.2 * nrow + 0.6), layout="constrained")
+    for i, mcol in enumerate(metrics):
+        ax = fig.add_subplot(nrow, ncol, i + 1)
+        for m in methods:
+            for combo in (combos if split else [{}]):
+                sel = ok[ok["method"] == m]
+                for k, v in combo.items():
+                    sel = sel[sel[k] == v]
+                g = sel.groupby(p)[mcol].agg(["median", "min", "max"]).dropna()
+                if g.empty:
+                    continue
+                label = m + "".join(f", {k.split('.')[-1]}={v:g}" if isinstance(v, (int, float)) else f", {v}"
+                                    for k, v in combo.items())
+                (line,) = ax.plot(g.index, g["median"], marker="o", ms=3, label=label)
+                if (g["max"] > g["min"]).any():
+                    ax.fill_between(g.index, g["min"], g["max"], color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_xlabel(key_label(p))
+        ax.set_ylabel(metric_label(mcol), fontsize=8)
+        if _log_ok(ok[p], 10):
+            ax.set_xscale("log")
+        grid_values = sorted(ok[p].dropna().unique())
+        if len(grid_values) <= 12:  # the swept values as ticks, in plain numbers
+            ax.set_xticks(grid_values, [f"{v:g}" for v in grid_values])
+            ax.xaxis.set_minor_formatter("")
+        _yscale(ax, ok[mcol])
+        _integer_ticks(ax, mcol)
+        ax.grid(True, alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=7)
+    seeds = ok["seed"].nunique() if "seed" in ok else 1
+    spread = ("seeds" if seeds > 1 else "") if split else \
+        ("seeds and the other swept parameters" if seeds > 1 else "the other swept parameters")
+    how = f"median, band: min-max over {spread}" if spread else "one run per point"
+    fig.suptitle(f"{design.name}: metrics vs {key_label(p)} ({how}){note}", fontsize=10)
+    return _save(fig, root / "figures" / f"vs_{slug(p)}.png")
+
+
+def _box_figure(ok: pd.DataFrame, design: SweepDesign, metrics: list[str], methods: list[str], note: str,
+                root: Path) -> Path:
+    """The distribution of each metric per method."""
+    from matplotlib.figure import Figure
+
+    ncol = 2 if len(metrics) > 1 else 1
+    nrow = math.ceil(len(metrics) / ncol)
+    fig = Figure(figsize=(4.2 * ncol, 3.0 * nrow + 0.6), layout="constrained")
+    for i, mcol in enumerate(metrics):
+        ax = fig.add_subplot(nrow, ncol, i + 1)
+        data = [ok.loc[ok["method"] == m, mcol].dropna().to_numpy(dtype=float) for m in methods]
+        ax.boxplot(data, tick_labels=methods)
+        ax.set_title(metric_label(mcol), fontsize=8)
+        _yscale(ax, np.concatenate(data) if data else [])
+        _integer_ticks(ax, mcol)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(f"{design.name}: distribution per method over {len(ok)} runs{note}", fontsize=10)
+    return _save(fig, root / "figures" / "box.png")
 
 
 def _curve_figure(ok: pd.DataFrame, cv: CurveFigure, design: SweepDesign, root: Path) -> tuple[Path | None, list[str]]:
