@@ -93,11 +93,15 @@ def compute(res: RunResult) -> dict[str, Any]:
         rows = np.arange(N)
         lower = s.tau_levels.sum(axis=1) - s.tau_levels[rows, s.top]
         raw_lower = s.tau_raw.sum(axis=1) - s.tau_raw[rows, s.top]
-    out["projected_torque_rate_max"] = (_max(np.abs(np.diff(lower, axis=0))) or 0.0) / dt if N > 1 else 0.0
-    nr = np.linalg.norm(raw_lower, axis=1)
-    npj = np.linalg.norm(lower, axis=1)
-    ok = nr > 1e-9 * max(float(nr.max()) if N else 0.0, 1e-300)
-    out["feasibility_ratio_min"] = _f(np.min(npj[ok] / nr[ok])) if np.any(ok) else None
+    split = res.info.get("splits_torque", True)  # False: the method wrote the whole torque on one row
+    if split:
+        out["projected_torque_rate_max"] = (_max(np.abs(np.diff(lower, axis=0))) or 0.0) / dt if N > 1 else 0.0
+        nr = np.linalg.norm(raw_lower, axis=1)
+        npj = np.linalg.norm(lower, axis=1)
+        ok = nr > 1e-9 * max(float(nr.max()) if N else 0.0, 1e-300)
+        out["feasibility_ratio_min"] = _f(np.min(npj[ok] / nr[ok])) if np.any(ok) else None
+    else:  # no per-level torques: the split's metrics are undefined, not 0
+        out["projected_torque_rate_max"] = out["feasibility_ratio_min"] = None
     if sc.controller.coriolis_compensation:
         power = np.abs(np.einsum("ij,ij->i", s.tau_mu, s.v))
         out["tau_mu_power_max"] = _max(power)
@@ -119,7 +123,7 @@ def compute(res: RunResult) -> dict[str, Any]:
             raw = np.linalg.norm(s.tau_raw[:, i], axis=1)
             proj = np.linalg.norm(s.tau_levels[:, i], axis=1)
             good = raw > 1e-9 * max(float(raw.max()) if N else 0.0, 1e-300)
-            L["feasibility_ratio_min"] = _f(np.min(proj[good] / raw[good])) if np.any(good) else None
+            L["feasibility_ratio_min"] = _f(np.min(proj[good] / raw[good])) if split and np.any(good) else None
         if task.is_constraint:
             a = s.gate[:, i]
             gated = not (N and np.isnan(a).all())  # nan: the method defines no constraint activation

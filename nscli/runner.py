@@ -220,7 +220,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     gcomp = sc.controller.gravity_compensation
     vmax = sc.sim.max_joint_velocity
     effort = sc.robot.effort if sc.sim.torque_limits else None
-    result = RunResult(sc, ser, info={"kernels": ctl.kernels})
+    result = RunResult(sc, ser, info={"kernels": ctl.kernels, "splits_torque": ctl.method.splits_torque})
     energies = None
     if ctl.energies:  # M and the regular levels' Jacobians per step, for the 2013 level energies
         energies = (np.zeros((N, n, n)), [np.zeros((N, sc.tasks[i].dim, n)) for i in regular])

@@ -372,3 +372,18 @@ def test_refused_at_load_where_the_barrier_has_no_stiffness(method, tmp_path):
     if method == "weighted":
         with pytest.raises(ScenarioError, match=r"projector\.weights.*'nope' is not a task"):
             load_scenario(SCEN / "panda_table.yaml", {"projector.method": method, "projector.weights": {"nope": 1.0}})
+
+
+def test_torque_split_metrics_are_null_without_a_split():
+    """weighted without diagnostics writes its whole torque on one row: the metrics of the
+    per-level split are undefined (null), not the 0 the empty rows would give; with the
+    diagnostics they are numbers (the prefix solves give the lower levels a torque)."""
+    from scenario_runs import run
+
+    over = {"projector.method": "weighted", "sim.duration": 0.5}
+    _, off = run("planar4_sim1", **over, **{"projector.diagnostics": False})
+    _, on = run("planar4_sim1", **over)
+    assert off["projected_torque_rate_max"] is None and off["feasibility_ratio_min"] is None
+    assert all(L.get("feasibility_ratio_min", None) is None for L in off["levels"].values())
+    assert on["projected_torque_rate_max"] > 0.0 and on["feasibility_ratio_min"] > 0.0
+    assert off["torque_jump_max"] == pytest.approx(on["torque_jump_max"], rel=1e-9)  # the same torque

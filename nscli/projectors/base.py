@@ -145,6 +145,15 @@ class Method(ABC):
         """
         return None
 
+    @property
+    def splits_torque(self) -> bool:
+        """Whether ``out.tau`` holds each level's own share of the torque (the projected
+        torques of a hierarchy). False for a method that solves for the whole torque at
+        once and writes it on one row (tsid, weighted without diagnostics): the metrics of
+        the split (``projected_torque_rate_max``, ``feasibility_ratio_min``) are then null,
+        never the 0 that the empty rows would give."""
+        return True
+
     @abstractmethod
     def resolver(self, problem: Problem) -> Resolver:
         """The per-run resolver of ``problem``."""

@@ -116,6 +116,10 @@ class Tsid(Method):
     def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> Tsid:
         return cls(parse_weights(node, rd, path), rd.number(node, "weight_ratio", path, 1e-3, positive=True))
 
+    @property
+    def splits_torque(self) -> bool:
+        return False  # one inverse dynamics QP: the torque is not split by level
+
     def refusal(self, sc: Scenario) -> tuple[str, str] | None:
         for i, t in enumerate(sc.tasks):
             if t.kind not in EXPRESSIBLE:

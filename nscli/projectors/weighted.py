@@ -70,6 +70,10 @@ class WeightedQP(Method):
                    rd.boolean(node, "diagnostics", path, True),
                    rd.choice(node, "qp_solver", path, list(SOLVERS), "daqp"))
 
+    @property
+    def splits_torque(self) -> bool:
+        return self.with_diagnostics  # the prefix solves split it; without them all is on one row
+
     def refusal(self, sc) -> tuple[str, str] | None:
         return unknown_weight(self.weights, sc) or barrier_refusal(self.name, sc)
 
