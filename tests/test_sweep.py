@@ -117,6 +117,17 @@ def test_sweep_file_errors(tmp_path):
         sw.load_sweep_file(f)
     f.write_text("sweep: 1\nscenarios: [x.yaml]\ngrid: {a: 2:20:10}\n")  # not base 60: a range
     assert sw.load_sweep_file(f).grid[0].values == (2, 4, 6, 8, 10, 12, 14, 16, 18, 20)
+    # figures.metrics: a typo is an error naming the entry (it drew nothing, silently)
+    f.write_text("sweep: 1\nscenarios: [x.yaml]\nfigures: {metrics: [torque_jump_max, levels.*.settlign_time]}\n")
+    with pytest.raises(sw.SweepError, match=r"figures\.metrics\[1\].*did you mean 'settling_time'"):
+        sw.load_sweep_file(f)
+    f.write_text("sweep: 1\nscenarios: [x.yaml]\nfigures: {metrics: [timing.step_time_us_mediam]}\n")
+    with pytest.raises(sw.SweepError, match=r"figures\.metrics\[0\].*step_time_us_median"):
+        sw.load_sweep_file(f)
+    ok = ["levels.tcp.settling_time", "levels.*.priority_leak_*", "method.active_set_changes", "timing.*",
+          "torque_rate_violations", "events[*].torque_jump_max"]
+    f.write_text("sweep: 1\nscenarios: [x.yaml]\nfigures: {metrics: [" + ", ".join(f"'{m}'" for m in ok) + "]}\n")
+    assert sw.load_sweep_file(f).figure_metrics == tuple(ok)
 
 
 # ------------------------------------------------------------------ running

@@ -86,6 +86,8 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
     if not isinstance(figs, dict) or set(figs) - {"metrics", "curves"}:
         raise SweepError(where, "figures", "must be a mapping with `metrics` and/or `curves`")
     curves = [_curve(c, where, i) for i, c in enumerate(figs.get("curves") or [])]
+    for i, pattern in enumerate(figs.get("metrics") or []):
+        _figure_metric(where, f"figures.metrics[{i}]", pattern)
     design = SweepDesign(
         name=str(raw.get("name") or path.stem),
         scenarios=tuple(path.parent / s for s in scen),
@@ -102,6 +104,26 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
     )
     design.check()
     return design
+
+
+def _figure_metric(where: str, path: str, pattern: str) -> None:
+    """A metric name or pattern of ``figures.metrics`` must be able to match a metric: its
+    last part (``levels.*.z_min`` -> ``z_min``) a metric's name, or a pattern of names that
+    matches one; ``method.*`` (a method's own metrics) and ``timing.*`` as in metrics.json.
+    A typo would otherwise draw nothing, silently."""
+    import fnmatch
+
+    from ..check import DIRECTIONS, EVENT_METRICS, LEVEL_METRICS, TIMING, TOP_METRICS
+
+    head, _, leaf = pattern.rpartition(".")
+    if head.split(".")[0] == "method" and leaf:
+        return  # a method's own metrics: their names are the method's
+    names = set(TIMING) if head.split(".")[0] == "timing" else \
+        (set(TOP_METRICS) | set(LEVEL_METRICS) | set(EVENT_METRICS) | set(DIRECTIONS)) - {"level", "kind", "index"}
+    if leaf and any(fnmatch.fnmatchcase(n, leaf) for n in names):
+        return
+    raise SweepError(where, path, f"{pattern!r} names no metric; {did_you_mean(leaf or pattern, sorted(names))} "
+                     "(a name like torque_jump_max, levels.<task>.<metric> or levels.*.<metric>)")
 
 
 def _curve(c: Any, where: str, i: int) -> CurveFigure:
