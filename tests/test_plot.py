@@ -61,6 +61,18 @@ def test_plot_one_run_into_its_folder(compared, tmp_path):
     assert r.exit_code == 0 and (tmp_path / "figs" / "energies.svg").is_file()
 
 
+def test_plot_results_folder_takes_every_scenario(compared, tmp_path):
+    """`nscli plot results/runs`: the folder above the scenario folders (two levels down)."""
+    from nscli.cli.plot import expand
+
+    folder, _ = compared
+    runs = expand((folder.parent,))
+    assert [(d.parent.name, d.name) for d in runs] == [("slider_wall", "continuous"), ("slider_wall", "discontinuous")]
+    r = invoke("plot", folder.parent, "--only", "torques", "--out", tmp_path / "figs")
+    assert r.exit_code == 0 and "slider_wall: 2 run(s)" in r.output, r.output
+    assert (tmp_path / "figs" / "torques.png").is_file()
+
+
 def test_plot_bad_input(compared, tmp_path):
     folder, _ = compared
     r = invoke("plot", folder, "--only", "torque")

@@ -11,20 +11,27 @@ from ..errors import NscliError
 
 
 def expand(paths: tuple[Path, ...]) -> list[Path]:
-    """Run folders: each path itself, or the method folders of a scenario folder (methods in order)."""
+    """Run folders: each path itself, the method folders of a scenario folder OUT/<scenario>,
+    or those of every scenario of a results folder OUT (scenarios by name, methods in order)."""
     out: list[Path] = []
+    order = list(registry.methods())
+
+    def key(d: Path) -> tuple:
+        return (d.parent.name, order.index(d.name) if d.name in order else len(order), d.name)
+
     for p in paths:
         if not p.is_dir():
-            raise NscliError(f"{p}: not a folder; give run folders OUT/<scenario>/<method> (or OUT/<scenario>)")
+            raise NscliError(f"{p}: not a folder; give run folders OUT/<scenario>/<method>, OUT/<scenario> or OUT")
         if (p / "metrics.json").is_file():
             out.append(p)
             continue
         subs = [d for d in p.iterdir() if (d / "metrics.json").is_file()]
+        if not subs:  # a results folder: its scenario folders' runs
+            subs = [d for s in p.iterdir() if s.is_dir() for d in s.iterdir() if (d / "metrics.json").is_file()]
         if not subs:
-            raise NscliError(f"{p}: no metrics.json in it or in its subfolders; run `nscli run` or `nscli compare` first")
-        order = list(registry.methods())
-        subs.sort(key=lambda d: (order.index(d.name) if d.name in order else len(order), d.name))
-        out += subs
+            raise NscliError(f"{p}: no metrics.json in it or in its subfolders (two levels down); "
+                             "run `nscli run` or `nscli compare` first")
+        out += sorted(subs, key=key)
     seen: list[Path] = []
     for p in out:
         if p.resolve() not in [s.resolve() for s in seen]:
@@ -45,7 +52,8 @@ def plot_cmd(run_dirs: tuple[Path, ...], out: Path | None, only: str | None) -> 
     stacked or overlaid): activation vs. z of each constraint with its shaped curve
     (2012 Fig. 3), commanded torques (2012 Fig. 7), the lower-level torque in the
     constraint direction (2012 Fig. 6), task errors (2013 Fig. 3/6) and energies per
-    level (2013 Fig. 7). A scenario folder OUT/<scenario> stands for all its runs.
+    level (2013 Fig. 7). A scenario folder OUT/<scenario> stands for all its runs, a results folder
+    OUT for those of every scenario in it.
 
     \b
     Example:
