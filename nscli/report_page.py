@@ -79,6 +79,43 @@ def _read_json(path: Path) -> dict:
     return doc
 
 
+#: the sections of a metrics.json that the page reads as mappings
+RUN_SECTIONS = ("metrics", "timing", "libraries", "host", "accuracy", "resolved_scenario")
+
+
+def _run(folder: Path, doc: dict, path: Path) -> Run:
+    """A run of ``doc`` (a metrics.json), refused by file and key when a section the page
+    reads is not a mapping (a hand-edited or foreign file; it was an internal error)."""
+    for key in RUN_SECTIONS:
+        if doc.get(key) is not None and not isinstance(doc[key], dict):
+            raise NscliError(f"{path}: `{key}` must be a mapping (an object), not {type(doc[key]).__name__}; "
+                             "is this a metrics.json written by `nscli run`? (rewrite it with `nscli run`)")
+    if not isinstance(doc.get("metrics"), dict):
+        raise NscliError(f"{path}: no `metrics` mapping; is this a metrics.json written by `nscli run`?")
+    return Run(folder, doc)
+
+
+def _check_report(path: Path, doc: dict) -> tuple[Path, dict]:
+    """A check report (``nscli check --json``), refused by file and key where the page
+    would read a list of mappings or a mapping and finds something else."""
+    def bad(key: str, what: str, value: Any) -> NscliError:
+        return NscliError(f"{path}: `{key}` must be {what}, not {type(value).__name__}; is this a report written by "
+                          "`nscli check --json FILE`? (write it again)")
+
+    for key in ("libraries", "host"):
+        if doc.get(key) is not None and not isinstance(doc[key], dict):
+            raise bad(key, "a mapping", doc[key])
+    runs = doc.get("runs")
+    if runs is not None and not (isinstance(runs, list) and all(isinstance(r, dict) for r in runs)):
+        raise bad("runs", "a list of mappings", runs)
+    for i, r in enumerate(runs or []):
+        for key in ("metrics", "expectations"):
+            v = r.get(key)
+            if v is not None and not (isinstance(v, list) and all(isinstance(x, dict) for x in v)):
+                raise bad(f"runs[{i}].{key}", "a list of mappings", v)
+    return path, doc
+
+
 def collect(paths: list[Path]) -> Sources:
     """What the paths hold (a file: a check report; a folder: runs, a comparison, a sweep, or any of these below)."""
     src = Sources()
@@ -92,9 +129,9 @@ def collect(paths: list[Path]) -> Sources:
         if p.is_file():
             doc = _read_json(p) if p.suffix == ".json" else None
             if doc is not None and "report_schema" in doc:
-                src.checks.append((p, doc))
+                src.checks.append(_check_report(p, doc))
             elif doc is not None and "metrics" in doc and given:
-                src.runs.append(Run(p.parent, doc))
+                src.runs.append(_run(p.parent, doc, p))
             elif given:
                 raise NscliError(f"{p}: not a check report (`nscli check --json FILE`) or a metrics.json; give it, "
                                  "or run folders, scenario folders, sweep folders")
@@ -103,7 +140,7 @@ def collect(paths: list[Path]) -> Sources:
             src.sweeps.append(p)
             return
         if (p / "metrics.json").is_file():
-            src.runs.append(Run(p, _read_json(p / "metrics.json")))
+            src.runs.append(_run(p, _read_json(p / "metrics.json"), p / "metrics.json"))
             return
         if (p / "comparison.svg").is_file():
             src.comparison_svgs[p.name] = p / "comparison.svg"
@@ -118,7 +155,7 @@ def collect(paths: list[Path]) -> Sources:
                 except (OSError, ValueError):
                     continue
                 if isinstance(doc, dict) and "report_schema" in doc:
-                    src.checks.append((child, doc))
+                    src.checks.append(_check_report(child, doc))
 
     for p in paths:
         if not p.exists():

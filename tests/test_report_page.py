@@ -140,3 +140,31 @@ def test_page_renders_in_headless_chromium(page, results, tmp_path):
     assert img.shape[:2] == (2000, 1280)
     ink = (img[..., :3].mean(axis=2) < 0.8).mean()  # not a blank page: text, tables, figures
     assert 0.01 < ink < 0.6, ink
+
+
+@pytest.mark.parametrize("section", ["metrics", "timing", "libraries", "host"])
+def test_a_malformed_metrics_json_is_refused_by_file_and_key(results, tmp_path, section):
+    """A section the page reads as a mapping that is something else: a one-line error
+    naming the file and the key (it was an internal error)."""
+    tmp, _ = results
+    src = next((tmp / "runs").glob("*/continuous/metrics.json"))
+    doc = json.loads(src.read_text())
+    doc[section] = [1, 2]
+    bad = tmp_path / "s" / "continuous"
+    bad.mkdir(parents=True)
+    (bad / "metrics.json").write_text(json.dumps(doc))
+    r = invoke("report", tmp_path, "-o", tmp_path / "r.html")
+    assert r.exit_code == 1 and f"`{section}` must be a mapping" in r.output and "metrics.json" in r.output, r.output
+    assert "internal error" not in r.output and not (tmp_path / "r.html").exists()
+
+
+@pytest.mark.parametrize("edit, key", [(lambda d: d.update(runs="x"), "runs"),
+                                       (lambda d: d["runs"][0].update(metrics=5), "runs[0].metrics"),
+                                       (lambda d: d.update(host=[1]), "host")])
+def test_a_malformed_check_report_is_refused_by_key(results, tmp_path, edit, key):
+    tmp, _ = results
+    doc = json.loads((tmp / "check.json").read_text())
+    edit(doc)
+    (tmp_path / "c.json").write_text(json.dumps(doc))
+    r = invoke("report", tmp_path / "c.json", "-o", tmp_path / "r.html")
+    assert r.exit_code == 1 and f"`{key}` must be" in r.output and "internal error" not in r.output, r.output
