@@ -33,15 +33,17 @@ def test_pool_workers_are_reused_and_warm_up_once(monkeypatch):
 
     shutil.rmtree(jobs_warm.folder(), ignore_errors=True)
     monkeypatch.setattr(jobs.worker, "WARM_UP", [*jobs.WARM_UP, "jobs_warm:record"])
-    out = jobs.run_ordered([slider_job(f"j{i}") for i in range(6)], jobs.PoolEngine(2))
-    assert [o.status for o in out] == ["ok"] * 6
-    pids = {int(o.worker.rsplit(":", 1)[1]) for o in out}
-    assert len(pids) <= 2 and os.getpid() not in pids  # 6 jobs on at most 2 processes
-    warmed = {int(p.name): p.read_text().count("warm") for p in jobs_warm.folder().iterdir()}
-    assert pids <= set(warmed) and all(warmed[p] == 1 for p in pids)  # once per process
-    shutil.rmtree(jobs_warm.folder(), ignore_errors=True)
-    serial = jobs.run_ordered([slider_job(f"j{i}") for i in range(2)], jobs.SerialEngine())
-    assert [o.doc["metrics"] for o in serial] == [o.doc["metrics"] for o in out[:2]]  # same results in-process
+    try:
+        out = jobs.run_ordered([slider_job(f"j{i}") for i in range(6)], jobs.PoolEngine(2))
+        assert [o.status for o in out] == ["ok"] * 6
+        pids = {int(o.worker.rsplit(":", 1)[1]) for o in out}
+        assert len(pids) <= 2 and os.getpid() not in pids  # 6 jobs on at most 2 processes
+        warmed = {int(p.name): p.read_text().count("warm") for p in jobs_warm.folder().iterdir()}
+        assert pids <= set(warmed) and all(warmed[p] == 1 for p in pids)  # once per process
+        serial = jobs.run_ordered([slider_job(f"j{i}") for i in range(2)], jobs.SerialEngine())  # warms up here too
+        assert [o.doc["metrics"] for o in serial] == [o.doc["metrics"] for o in out[:2]]  # same results in-process
+    finally:  # the folder is outside pytest's tmp_path (the workers cannot be told it): always remove it
+        shutil.rmtree(jobs_warm.folder(), ignore_errors=True)
 
 
 def _session(sid: int) -> list[int]:
