@@ -1,4 +1,4 @@
-"""Reference trajectories of task coordinates.
+r"""Reference trajectories of task coordinates.
 
 A reference is constant, or interpolated between waypoints ``(t_k, x_k)``:
 
@@ -16,7 +16,18 @@ Orientation parts given as roll-pitch-yaw may be interpolated on SO(3) (``rotati
 slerp``): R(t) = R_k Exp(s(u) Log(R_k^T R_k+1)) with the segment's time profile s of
 ``linear`` or ``min_jerk``, the angular velocity R_k s'(u) Log(...) (world frame) turned
 into rpy rates through the inverse rpy Jacobian (Pinocchio); the rpy values are
-Pinocchio's matrixToRpy of R(t).
+Pinocchio's matrixToRpy of R(t). With ``spline`` the orientation is the cumulative form
+of the same C^4 spline on SO(3) (Kim, Kim and Shin 1995, "A general construction scheme
+for unit quaternion curves with simple high order derivatives"):
+
+.. math::  R(t) = R_0 \prod_{j=1}^{k-1} \mathrm{Exp}(c_j(t)\, \omega_j),\qquad
+           \omega_j = \mathrm{Log}(R_{j-1}^T R_j)
+
+where c_j is the scalar spline through the step data (0 at the knots before j, 1 from
+knot j on): the spline is linear in its data, so a vector spline is exactly
+x_0 + sum_j c_j (x_j - x_{j-1}), and on SO(3) R(t_m) = R_m at every knot. R(t) is as
+smooth as the c_j (C^4 inside, C^2 with the holds), and its world angular velocity is
+sum_j c_j'(t) P_{j-1} omega_j with P_{j-1} = R_0 Exp(c_1 omega_1) ... Exp(c_{j-1} omega_{j-1}).
 
 Before the first waypoint the reference holds the first value, after the last the last.
 """
@@ -130,9 +141,21 @@ class Reference:
     circle: Circle | None = None
     _coef: np.ndarray | None = field(default=None, compare=False, repr=False)
 
+    _steps: np.ndarray | None = field(default=None, compare=False, repr=False)  # c_j's pieces (spline + rotation)
+    _omega: np.ndarray | None = field(default=None, compare=False, repr=False)  # (k-1, 3) Log(R_{j-1}^T R_j)
+
     def __post_init__(self) -> None:
         if self.kind == "spline":
             object.__setattr__(self, "_coef", spline_coefficients(self.times, self.values))
+            if self.rotation is not None:  # the cumulative SO(3) spline (module doc)
+                import pinocchio as pin
+
+                k = len(self.times)
+                step = (np.arange(k)[:, None] >= np.arange(1, k)[None, :]).astype(float)  # (k, k-1): [i >= j]
+                object.__setattr__(self, "_steps", spline_coefficients(self.times, step))
+                r = self.rotation
+                Rs = [pin.rpy.rpyToMatrix(*map(float, v[r:r + 3])) for v in self.values]
+                object.__setattr__(self, "_omega", np.array([pin.log3(Rs[j - 1].T @ Rs[j]) for j in range(1, k)]))
 
     @classmethod
     def constant(cls, value: np.ndarray) -> Reference:
@@ -159,6 +182,12 @@ class Reference:
             c = self._coef[k]  # type: ignore[index]
             x = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
             xd = (c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * 5.0 * c[5])))) / T
+            if self.rotation is not None:
+                c = self._steps[k]  # type: ignore[index]
+                cj = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
+                cjd = (c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * 5.0 * c[5])))) / T
+                r = self.rotation
+                x[r:r + 3], xd[r:r + 3] = spline_rpy(vals[0, r:r + 3], self._omega, cj, cjd)  # type: ignore[arg-type]
             return x, xd
         dx = vals[k + 1] - vals[k]
         if self.kind == "linear":
@@ -197,6 +226,19 @@ def slerp_rpy(rpy0: np.ndarray, rpy1: np.ndarray, s: float, ds: float) -> tuple[
     return rpy, pin.rpy.computeRpyJacobianInverse(rpy, pin.WORLD) @ omega
 
 
+def spline_rpy(rpy0: np.ndarray, omega: np.ndarray, c: np.ndarray, cd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """rpy of R_0 prod_j Exp(c_j omega_j) and its rate for c' = cd (module doc)."""
+    import pinocchio as pin
+
+    P = pin.rpy.rpyToMatrix(*map(float, rpy0))
+    w = np.zeros(3)
+    for j in range(len(c)):
+        w += cd[j] * (P @ omega[j])  # world frame: P_{j-1} omega_j
+        P = P @ pin.exp3(c[j] * omega[j])
+    rpy = pin.rpy.matrixToRpy(P)
+    return rpy, pin.rpy.computeRpyJacobianInverse(rpy, pin.WORLD) @ w
+
+
 # --- the `trajectory:` node of a scenario --------------------------------------------------
 
 def parse_trajectory(rd, node, p: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:
@@ -213,8 +255,6 @@ def parse_trajectory(rd, node, p: str, dim: int, what: str, rpy_at: int | None =
     rotation = rd.choice(tr, "rotation", p, ["rpy", "slerp"], "rpy")
     if rotation == "slerp" and rpy_at is None:
         rd.fail(f"{p}.rotation", "slerp interpolates an orientation: only for tasks with roll, pitch, yaw values")
-    if rotation == "slerp" and kind == "spline":
-        rd.fail(f"{p}.rotation", "slerp is available with `kind: linear` or `min_jerk` (not spline yet)")
     wps = rd.get(tr, "waypoints", p)
     if not isinstance(wps, list) or len(wps) < 2:
         rd.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")

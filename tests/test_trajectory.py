@@ -1,4 +1,4 @@
-"""Smooth paths (issue 14): the C^4 spline through waypoints, the circle, slerp on SO(3).
+"""Smooth paths (issue 14): the C^4 spline through waypoints, the circle, slerp and the spline on SO(3).
 
 Expected values from outside the code: the spline passes the waypoints and has the
 derivatives a finite difference of its own position shows, continuous across the
@@ -115,6 +115,60 @@ def test_slerp_is_the_geodesic():
     assert abs(mid[3]) < 0.2 and abs(abs(ref(1.0)[0][3]) - math.pi) < 0.2
 
 
+WAYPOINTS = (0.0, 1.0, 2.5, 3.0, 4.2)
+RPY = np.array([[0.1, 0.2, 0.3], [1.0, -0.5, 2.0], [2.5, 0.3, -2.9], [-0.3, 0.1, 0.5], [0.2, 1.2, 0.0]])
+
+
+def _omega_fd(ref, t, h=1e-5):
+    """World angular velocity by a central difference of R(t) (independent of the code's rates)."""
+    R = lambda s: pin.rpy.rpyToMatrix(*ref(s)[0][3:])  # noqa: E731
+    return pin.log3(R(t + h) @ R(t - h).T) / (2 * h)
+
+
+def test_spline_on_so3_passes_through_the_waypoints_smoothly():
+    """`spline` + `rotation: slerp`: R(t_k) = R_k at every waypoint (roll wrapping through pi
+    included), the rpy rates map to the angular velocity of R(t) (finite differences), and
+    the angular velocity and acceleration are continuous at the inner waypoints (C^2)."""
+    vals = np.hstack([np.arange(15.0).reshape(5, 3) * 0.01, RPY])
+    ref = Reference("spline", WAYPOINTS, vals, rotation=3)
+    for tk, rpy in zip(WAYPOINTS, RPY):
+        assert np.allclose(pin.rpy.rpyToMatrix(*ref(tk)[0][3:]), pin.rpy.rpyToMatrix(*rpy), atol=1e-12)
+    for t in np.linspace(0.05, 4.15, 37):
+        x, v = ref(t)
+        omega = pin.rpy.computeRpyJacobian(x[3:], pin.WORLD) @ v[3:]
+        assert np.allclose(omega, _omega_fd(ref, t), atol=1e-6), t
+    for tk in WAYPOINTS[1:-1]:
+        wl, wr = _omega_fd(ref, tk - 1e-4), _omega_fd(ref, tk + 1e-4)
+        al = (_omega_fd(ref, tk - 1e-4) - _omega_fd(ref, tk - 3e-4)) / 2e-4
+        ar = (_omega_fd(ref, tk + 3e-4) - _omega_fd(ref, tk + 1e-4)) / 2e-4
+        assert np.linalg.norm(wl - wr) < 1e-3 * (1 + np.linalg.norm(wl)), tk
+        assert np.linalg.norm(al - ar) < 2e-2 * (1 + np.linalg.norm(al)), tk
+    # it starts and ends at rest, as the positions do
+    assert np.allclose(ref(1e-9)[1], 0.0, atol=1e-6) and np.allclose(ref(4.2 - 1e-9)[1], 0.0, atol=1e-6)
+
+
+def test_spline_on_so3_about_one_axis_is_the_scalar_spline_of_the_angle():
+    """Rotations about one fixed axis commute: R(t) = Rz(theta(t)) with theta the scalar
+    spline through the yaw angles (the position spline's arithmetic, another code path)."""
+    yaw = np.array([0.0, 0.8, 2.0, 2.9, 1.5])
+    vals = np.column_stack([np.zeros((5, 2)), yaw])
+    ref = Reference("spline", WAYPOINTS, vals, rotation=0)
+    scalar = Reference("spline", WAYPOINTS, yaw[:, None])
+    for t in np.linspace(0.0, 4.2, 43):
+        th, thd = scalar(t)
+        x, v = ref(t)
+        assert np.allclose(pin.rpy.rpyToMatrix(*x), pin.rpy.rpyToMatrix(0.0, 0.0, float(th[0])), atol=1e-12)
+        assert np.allclose(v, [0.0, 0.0, thd[0]], atol=1e-10)
+
+
+def test_spline_on_so3_of_two_waypoints_is_the_min_jerk_geodesic():
+    vals = np.hstack([np.zeros((2, 3)), RPY[1:3]])
+    a, b = Reference("spline", (0.5, 2.0), vals, rotation=3), Reference("min_jerk", (0.5, 2.0), vals, rotation=3)
+    for t in np.linspace(0.5, 2.0, 16):
+        assert np.allclose(pin.rpy.rpyToMatrix(*a(t)[0][3:]), pin.rpy.rpyToMatrix(*b(t)[0][3:]), atol=1e-12)
+        assert np.allclose(a(t)[1], b(t)[1], atol=1e-9)
+
+
 def _load(tmp_path, edit):
     raw = yaml.safe_load((SCEN / "panda_table.yaml").read_text())
     edit(raw["tasks"][1])
@@ -134,5 +188,5 @@ def test_scenario_keys(tmp_path):
     assert sc.tasks[1].reference.kind == "circle"
     with pytest.raises(ScenarioError, match="rpy"):
         _load(tmp_path, lambda t: t.update(trajectory={k: v for k, v in circ.items() if k != "rpy"}))
-    with pytest.raises(ScenarioError, match="not spline"):
-        _load(tmp_path, lambda t: t["trajectory"].update(kind="spline", rotation="slerp"))
+    sc = _load(tmp_path, lambda t: t["trajectory"].update(kind="spline", rotation="slerp"))
+    assert sc.tasks[1].reference.kind == "spline" and sc.tasks[1].reference.rotation == 3
