@@ -125,6 +125,8 @@ class Controller:
             n = sc.robot.nv
             dims = [sc.tasks[i].dim for i in self.regular]
             self._off = np.concatenate(([0], np.cumsum(dims))).astype(np.int64)  # level row offsets
+            #: (task index, its rows of the stacked Jacobians) per regular level, for tau_mu's stacking
+            self._rows = [(i, slice(int(a), int(b))) for i, a, b in zip(self.regular, self._off[:-1], self._off[1:])]
             self._M3 = np.zeros((3, n, n))
             self._J3 = np.zeros((3, sum(dims), n))
             self._Jd = np.zeros((sum(dims), n))
@@ -156,14 +158,15 @@ class Controller:
         tasks = self.sc.tasks
         # M and the level Jacobians at q, q+, q-, stacked (the kernel reads them as they are)
         M3, J3, off = self._M3, self._J3, self._off
-        M3[0] = state.M
-        for j, i in enumerate(self.regular):
-            J3[0, off[j]:off[j + 1]] = tasks[i].jacobian(state) if evals is None else evals[i].J
+        J0 = J3[0]
+        for i, rows in self._rows:
+            J0[rows] = tasks[i].jacobian(state) if evals is None else evals[i].J
         if self.compiled and not self.fd_configurations:  # the first-order configurations in the kernel
             Jd = self._Jd
-            for j, i in enumerate(self.regular):
-                Jd[off[j]:off[j + 1]] = tasks[i].jacobian_rate(state)
-            return compiled_compensation.tau_mu_first_order(state.M, state.C, J3[0], Jd, off, v, FD_STEP)
+            for i, rows in self._rows:
+                Jd[rows] = tasks[i].jacobian_rate(state)
+            return compiled_compensation.tau_mu_first_order(state.M, state.C, J0, Jd, off, v, FD_STEP)
+        M3[0] = state.M
         if self.fd_configurations:
             self._configurations_fd(state, v / speed)
         else:
