@@ -145,10 +145,37 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["energy_final"] = _f(S[-1]) if N else None
         levels[task.name] = L
     out["levels"] = levels
+    out.update(contacts(res))
     if res.info.get("method_metrics"):  # the method's own metrics (Resolver.summary)
         out["method"] = res.info["method_metrics"]
     if sc.schedule is not None:
         out["events"] = _events(res, jump)
+    return out
+
+
+def contacts(res: RunResult) -> dict[str, Any]:
+    """Contact metrics of the plant (README "Metrics"), only for scenarios with physical
+    obstacles: a virtual world has no contact solver, so there is nothing measured (absent,
+    not 0). Overall (the summed normal force of all physical obstacles per step) and per
+    obstacle under ``obstacles.<name>``."""
+    from .world import physical
+
+    phys = physical(res.scenario.world)
+    if not phys:
+        return {}
+    s = res.series
+    dt = res.scenario.sim.dt
+
+    def of(force: np.ndarray, depth: np.ndarray) -> dict[str, Any]:
+        return {
+            "contact_steps": int(np.sum(force > 0.0)),
+            "contact_force_max": _max(force) if force.size else None,
+            "contact_impulse": float(np.sum(force) * dt),
+            "contact_penetration_max": _max(depth) if depth.size else None,
+        }
+
+    out = of(s.contact_force.sum(axis=1), s.contact_depth.max(axis=1) if len(s.t) else np.zeros(0))
+    out["obstacles"] = {ob.name: of(s.contact_force[:, i], s.contact_depth[:, i]) for i, ob in enumerate(phys)}
     return out
 
 

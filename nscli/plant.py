@@ -4,6 +4,12 @@ PyBullet is made to integrate the plant Pinocchio models (see docs/dependencies)
 link or joint damping, massless links without ``<inertial>`` (PyBullet would give them
 1 kg), inertia from the URDF, no velocity clamp, and locked joints held by position
 constraints. The one-step acceleration is tested against ``pin.aba``.
+
+Physical obstacles (``physical: true``, :mod:`nscli.world`) become static PyBullet bodies
+of the same shape at the same pose (moving ones are moved to their pose before every
+step); the robot is then loaded with its URDF collision geometry (no self collision:
+PyBullet collides the links of one body only with ``URDF_USE_SELF_COLLISION``, which is
+not given) and :meth:`Plant.contacts` reads the contact solver's normal forces.
 """
 
 from __future__ import annotations
@@ -111,14 +117,18 @@ _URDF = _URDFs()
 class Plant:
     """One PyBullet client simulating a robot; joint order is the model's.
 
-    ``geometry=False`` (every obstacle today is virtual): the URDF is loaded without its
+    ``geometry=False`` (every obstacle virtual): the URDF is loaded without its
     ``<collision>`` and ``<visual>`` elements, which PyBullet would parse (meshes: 0.3-0.6
-    s for the Panda) and never use; ``True`` keeps them (for obstacles the plant touches).
+    s for the Panda) and never use; ``True`` keeps the ``<collision>`` elements (for
+    obstacles the plant touches; ``<visual>`` is never needed in DIRECT mode).
+    ``obstacles``: the physical obstacles (:class:`nscli.world.Obstacle`), each made a
+    static body; given any, the robot is loaded with its geometry.
     Clients are reused within the process (:class:`_Clients`), the stripped URDF is written
     once per robot.
     """
 
-    def __init__(self, robot: RobotModel, dt: float, gravity, q0: np.ndarray, geometry: bool = False) -> None:
+    def __init__(self, robot: RobotModel, dt: float, gravity, q0: np.ndarray, geometry: bool = False,
+                 obstacles: tuple = ()) -> None:
         with _quiet_fd1():
             import pybullet as p
 
@@ -127,7 +137,7 @@ class Plant:
         p.setGravity(*[float(x) for x in gravity], physicsClientId=cid)
         p.setTimeStep(float(dt), physicsClientId=cid)
         p.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=cid)
-        urdf = _URDF.get(robot, geometry)
+        urdf = _URDF.get(robot, geometry or bool(obstacles))
         with _quiet_fd1():
             self.body = p.loadURDF(str(urdf.path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
                                    physicsClientId=cid)
@@ -149,6 +159,34 @@ class Plant:
         p.setJointMotorControlArray(self.body, movable, p.VELOCITY_CONTROL, forces=[0.0] * len(movable), physicsClientId=cid)
         for j, qj in zip(self.idx, q0):
             p.resetJointState(self.body, j, float(qj), 0.0, physicsClientId=cid)
+        self.obstacles = list(obstacles)
+        self.obstacle_bodies = [_obstacle_body(p, cid, ob) for ob in self.obstacles]
+        self._moving = [(b, ob) for b, ob in zip(self.obstacle_bodies, self.obstacles, strict=True)
+                        if ob.follows_trajectory]
+
+    def move_obstacles(self, t: float) -> None:
+        """Moving physical obstacles to their pose at t (kinematic: the contact solver sees them
+        at rest at that pose during the step, and pushes the robot out of them)."""
+        p = self.p
+        for body, ob in self._moving:
+            R, pos, _ = ob.pose(t)
+            p.resetBasePositionAndOrientation(body, [float(x) for x in pos], _quat(R), physicsClientId=self.cid)
+
+    def contacts(self, force: np.ndarray, depth: np.ndarray) -> None:
+        """Per physical obstacle, after a step: ``force`` the sum of the normal forces the
+        contact solver applied between the robot and it during the step [N]; ``depth`` the
+        deepest penetration of their contact points, max(0, -contactDistance) [m]."""
+        p = self.p
+        for i, body in enumerate(self.obstacle_bodies):
+            pts = p.getContactPoints(bodyA=self.body, bodyB=body, physicsClientId=self.cid)
+            f = 0.0
+            d = 0.0
+            for c in pts:
+                f += c[9]
+                if -c[8] > d:
+                    d = -c[8]
+            force[i] = f
+            depth[i] = d
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
         states = self.p.getJointStates(self.body, self.idx, physicsClientId=self.cid)
@@ -178,14 +216,13 @@ class Plant:
 
 def plant_urdf(urdf: Path, locked: dict[str, float], folder: Path, geometry: bool = False) -> PlantURDF:
     """A copy of ``urdf`` in ``folder`` for PyBullet: locked joints made fixed at their
-    value; without ``geometry`` no ``<collision>``/``<visual>`` elements, with it their
-    ``package://`` URIs made absolute (a copied URDF cannot resolve them otherwise)."""
+    value; no ``<visual>`` elements; without ``geometry`` no ``<collision>`` elements, with
+    it their ``package://`` URIs made absolute (a copied URDF cannot resolve them otherwise)."""
     root = ET.parse(urdf).getroot()
-    if not geometry:
-        for link in root.iter("link"):
-            for tag in ("collision", "visual"):
-                for el in link.findall(tag):
-                    link.remove(el)
+    for link in root.iter("link"):
+        for tag in ("visual",) if geometry else ("collision", "visual"):
+            for el in link.findall(tag):
+                link.remove(el)
     massless = frozenset(_links_without_inertial(root))
     if locked:
         _fix_locked(root, locked)
@@ -227,3 +264,63 @@ def _fix_locked(root: ET.Element, locked: dict[str, float]) -> None:
         for tag in ("axis", "limit", "dynamics", "mimic", "calibration", "safety_controller"):
             for el in j.findall(tag):
                 j.remove(el)
+
+
+def urdf_collision_links(urdf: Path) -> list[str]:
+    """Links of ``urdf`` with ``<collision>`` elements (what the plant can touch obstacles with)."""
+    try:
+        root = ET.parse(urdf).getroot()
+    except (OSError, ET.ParseError):
+        return []
+    return [ln.get("name", "") for ln in root.iter("link") if ln.find("collision") is not None]
+
+
+def _quat(R) -> list[float]:
+    """x, y, z, w of a rotation matrix (PyBullet's order; Pinocchio's coeffs)."""
+    import pinocchio as pin
+
+    return [float(x) for x in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
+
+
+def _obstacle_body(p, cid: int, ob) -> int:
+    """A static PyBullet body (mass 0) of the obstacle's shape at its pose at t = 0.
+
+    Box, sphere (a capsule with p0 == p1), capsule (PyBullet's along z, placed and turned
+    onto the segment p0-p1), cylinder; a mesh as PyBullet's convex hull of the file's
+    vertices (GEOM_MESH of a body that is not a concave trimesh: the convex hull, as the
+    controller's distances take it)."""
+    sh = ob.shape
+    frame_pos, frame_quat = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]
+    if sh.kind == "box":
+        kw = {"shapeType": p.GEOM_BOX, "halfExtents": [float(x) for x in sh.half]}
+    elif sh.kind == "capsule":
+        a, b = np.asarray(sh.p0, dtype=float), np.asarray(sh.p1, dtype=float)
+        length = float(np.linalg.norm(b - a))
+        frame_pos = [float(x) for x in 0.5 * (a + b)]
+        if length == 0.0:
+            kw = {"shapeType": p.GEOM_SPHERE, "radius": float(sh.radius)}
+        else:
+            kw = {"shapeType": p.GEOM_CAPSULE, "radius": float(sh.radius), "height": length}
+            frame_quat = _quat(_z_onto((b - a) / length))
+    elif sh.kind == "cylinder":
+        kw = {"shapeType": p.GEOM_CYLINDER, "radius": float(sh.half[0]), "height": 2.0 * float(sh.half[2])}
+    elif sh.kind == "mesh":
+        kw = {"shapeType": p.GEOM_MESH, "fileName": str(sh.mesh), "meshScale": [1.0, 1.0, 1.0]}
+    else:  # pragma: no cover - the scenario loader knows no other kinds
+        raise ValueError(f"obstacle {ob.name}: no physical body for shape kind {sh.kind!r}")
+    with _quiet_fd1():
+        shape = p.createCollisionShape(collisionFramePosition=frame_pos, collisionFrameOrientation=frame_quat,
+                                       physicsClientId=cid, **kw)
+    if shape < 0:
+        raise RuntimeError(f"PyBullet could not make a collision shape of obstacle {ob.name} ({sh.kind})")
+    R, pos, _ = ob.pose(0.0)
+    return p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, basePosition=[float(x) for x in pos],
+                             baseOrientation=_quat(R), physicsClientId=cid)
+
+
+def _z_onto(d: np.ndarray) -> np.ndarray:
+    """A rotation whose third column is the unit vector d."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(a, d)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(d, x), d])

@@ -87,6 +87,11 @@ def timeseries_frame(res: RunResult) -> pd.DataFrame:
         cols[f"potential.{task.name}"] = s.potential[:, i]
         cols[f"kinetic.{task.name}"] = s.kinetic[:, i]
         cols[f"energy.{task.name}"] = s.kinetic[:, i] + s.potential[:, i]
+    from .world import physical
+
+    for i, ob in enumerate(physical(sc.world)):  # only with physical obstacles (README "Output files")
+        cols[f"contact_force.{ob.name}"] = s.contact_force[:, i]
+        cols[f"contact_penetration.{ob.name}"] = s.contact_depth[:, i]
     cols["saturated"] = s.saturated
     cols["step_time_us"] = s.step_ns / 1e3
     return pd.DataFrame(cols)

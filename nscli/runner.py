@@ -29,6 +29,7 @@ from .plant import Plant
 from .projectors.base import DIAGNOSTICS, LevelsOut, Problem
 from .scenario import Scenario
 from .state import State
+from .world import physical
 
 FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu; Controller.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
@@ -65,6 +66,10 @@ class Series:
     distance: np.ndarray  # (N, r) true minimum distance of distance constraints (nan otherwise)
     phase_ns: np.ndarray  # (N, len(PHASES)) wall time per phase of the step [ns]
     top: np.ndarray  # (N,) index of the task on level 1 (changes only under a schedule)
+    #: per physical obstacle (scenario order of :func:`nscli.world.physical`): summed normal
+    #: force of the plant's contacts during the step [N] and deepest penetration [m]; (N, 0) without
+    contact_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    contact_depth: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def truncate(self, k: int) -> Series:
         return Series(**{name: getattr(self, name)[:k] for name in self.__dataclass_fields__})
@@ -82,7 +87,7 @@ class RunResult:
     info: dict = field(default_factory=dict)
 
 
-def _alloc(N: int, n: int, r: int) -> Series:
+def _alloc(N: int, n: int, r: int, physical: int = 0) -> Series:
     z = np.zeros
     return Series(
         t=z(N), q=z((N, n)), v=z((N, n)), tau=z((N, n)), tau_levels=z((N, r, n)), tau_raw=z((N, r, n)),
@@ -91,6 +96,7 @@ def _alloc(N: int, n: int, r: int) -> Series:
         step_ns=np.zeros(N, dtype=np.int64), points=np.full((N, r, 2, 3), np.nan),
         saturated=np.zeros(N, dtype=bool), distance=np.full((N, r), np.nan),
         phase_ns=np.zeros((N, len(PHASES)), dtype=np.int64), top=np.zeros(N, dtype=np.int64),
+        contact_force=z((N, physical)), contact_depth=z((N, physical)),
     )
 
 
@@ -206,7 +212,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     N = sc.sim.steps
     dt = sc.sim.dt
     wall0 = time.perf_counter()
-    ser = _alloc(N, n, r)
+    phys = tuple(physical(sc.world))  # obstacles the plant collides with (none: the robot has no geometry)
+    ser = _alloc(N, n, r, len(phys))
     ctl = Controller(sc)
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp, kernels=ctl.kernels)
     for name in ctl.undefined:  # diagnostics the method does not define: nan, never a made-up 0
@@ -231,7 +238,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     applied = np.zeros(n)
     spans = [reference_span(t) for t in sc.tasks]
     err_bound = [math.inf] * r
-    with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
+    with Plant(sc.robot, dt, sc.sim.gravity, sc.q0, obstacles=phys) as plant:
         k = 0
         tasks = sc.tasks
         is_dist = [t.reports_distance for t in tasks]
@@ -316,11 +323,15 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 for j, i in enumerate(regular):
                     energies[1][j][k] = evals[i].J
             c5 = perf()
+            if phys:
+                plant.move_obstacles(t)
             if effort is not None:
                 ser.saturated[k] = saturate(tau, effort, applied)
                 plant.step(applied)
             else:
                 plant.step(tau)
+            if phys:
+                plant.contacts(ser.contact_force[k], ser.contact_depth[k])
             c6 = perf()
             ph[k] = (t0 - c0, c1 - t0, c2 - c1 - dist_ns, dist_ns, c3 - c2, c4 - c3, c5 - c4, c6 - c5)
         else:

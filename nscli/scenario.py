@@ -223,6 +223,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
     )
 
     world = _world(rd, top, base)
+    _check_physical(rd, world, robot)
     tasks = _tasks(rd, top, robot, proj.shape, world, mode)
     _check_end_stops(rd, tasks, robot, q0)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
@@ -436,7 +437,7 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
         kind = rd.choice(node, "kind", path, list(OBSTACLE_KINDS))
         extra = {"box": {"size"}, "sphere": {"radius"}, "capsule": {"radius", "length"},
                  "cylinder": {"radius", "length"}, "mesh": {"file"}}[kind]
-        rd.mapping(node, path, {"name", "kind", "position", "trajectory", "rpy"} | extra)
+        rd.mapping(node, path, {"name", "kind", "position", "trajectory", "rpy", "physical"} | extra)
         name = rd.string(node, "name", path)
         if name in [o.name for o in out]:
             rd.fail(f"{path}.name", f"{name!r} is used twice; obstacle names must be unique")
@@ -468,8 +469,39 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
         ref = rd.reference(node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
             Reference.constant(rd.vector(node, "position", path, 3))
         rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
-        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref))
+        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=_physical(rd, node, path, shp)))
     return out
+
+
+#: mesh files PyBullet's createCollisionShape(GEOM_MESH) reads (its OBJ and STL loaders)
+PHYSICAL_MESH_SUFFIXES = (".obj", ".stl")
+
+
+def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
+    """``physical`` of an obstacle (default false: virtual). Not filled into the resolved
+    scenario when absent, so the resolved scenarios of virtual worlds stay as they were."""
+    if "physical" not in node:
+        return False
+    v = node["physical"]
+    if not isinstance(v, bool):
+        rd.fail(f"{path}.physical", f"must be true (the plant collides with it) or false (virtual, the default), "
+                                    f"got {short(v)}")
+    if v and shp.kind == "mesh" and not str(shp.mesh).lower().endswith(PHYSICAL_MESH_SUFFIXES):
+        rd.fail(f"{path}.physical", f"a physical mesh must be an OBJ or STL file (PyBullet's collision mesh "
+                                    f"loaders), got {Path(str(shp.mesh)).name}; convert it, or leave the "
+                                    "obstacle virtual (physical: false)")
+    return v
+
+
+def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel) -> None:
+    """A physical obstacle needs a robot the plant can collide: one with URDF collision geometry."""
+    from .plant import urdf_collision_links
+
+    phys = [i for i, ob in enumerate(world) if ob.physical]
+    if phys and not urdf_collision_links(robot.spec.urdf):
+        rd.fail(f"world[{phys[0]}].physical", f"the URDF of robot {robot.name} ({Path(robot.spec.urdf).name}) has no "
+                                              "<collision> geometry, so the plant cannot touch the obstacle; give "
+                                              "the robot collision elements or leave the obstacle virtual")
 
 
 def _check_end_stops(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:

@@ -116,6 +116,8 @@ class State:
         J = self._jac.get(fid)
         if J is None:
             J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
+            if J.ndim == 1:  # Pinocchio returns a 6-vector for a 1-DOF model
+                J = J.reshape(6, 1)
             self._jac[fid] = J
         return J
 
@@ -132,6 +134,8 @@ class State:
                 pin.computeJointJacobiansTimeVariation(self.model, self._data_rate, self.qp, self.v)
                 self._rate_ready = True
             Jd = pin.getFrameJacobianTimeVariation(self.model, self._data_rate, fid, LWA)
+            if Jd.ndim == 1:  # 1-DOF model: a 6-vector
+                Jd = Jd.reshape(6, 1)
             self._jac_rate[fid] = Jd
         return Jd
 

@@ -1,0 +1,278 @@
+"""Physical obstacles (``physical: true``): the plant collides with them.
+
+The expected values come from outside the code under test: where a sphere touches a
+wall is geometry (wall face minus radius), the force a spring presses with at rest is
+statics (stiffness times its stretch), and a virtual obstacle is one nothing stops.
+The robot is a 1 kg mass on a prismatic joint along x with a sphere as its collision
+geometry (written here as a bare URDF), gravity along z (no load on the joint).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from nscli import metrics
+from nscli.errors import ScenarioError
+from nscli.results import timeseries_frame
+from nscli.runner import simulate
+from nscli.scenario import load_scenario
+
+from scenario_runs import SCEN
+
+RADIUS = 0.05  # [m] the pusher's collision sphere
+WALL = 0.30  # [m] x of the wall's face toward the pusher
+URDF = f"""<?xml version="1.0"?>
+<robot name="pusher">
+  <link name="base"/>
+  <joint name="x" type="prismatic">
+    <parent link="base"/><child link="tip"/>
+    <origin xyz="0 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-2" upper="2" effort="1000" velocity="100"/>
+  </joint>
+  <link name="tip">
+    <inertial><origin xyz="0 0 0"/><mass value="1.0"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial>
+    <collision><geometry><sphere radius="{RADIUS}"/></geometry></collision>
+  </link>
+</robot>
+"""
+
+
+def _wall(physical: bool | None = True, kind: str = "box", **extra) -> dict:
+    ob = {"name": "wall", "kind": kind, "position": [WALL + 0.05, 0.0, 0.0]}
+    if kind == "box":
+        ob["size"] = [0.1, 0.4, 0.4]
+    ob.update(extra)
+    if physical is not None:
+        ob["physical"] = physical
+    return ob
+
+
+def _scenario(tmp_path, world: list, tasks: list, duration: float = 2.0, name: str = "push") -> dict:
+    (tmp_path / "pusher.urdf").write_text(URDF)
+    return {"schema": 1, "name": name, "robot": {"urdf": "pusher.urdf", "q0": [0.0]},
+            "sim": {"dt": 0.001, "duration": duration}, "world": world, "tasks": tasks}
+
+
+def _load(tmp_path, doc: dict):
+    f = tmp_path / f"{doc['name']}.yaml"
+    f.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return load_scenario(f)
+
+
+def _joint_pull(target: float, K: float = 200.0, D: float = 30.0) -> dict:
+    return {"name": "pull", "kind": "joint", "joints": ["x"], "stiffness": K, "damping": D, "target": [target]}
+
+
+def _penetration(q: np.ndarray) -> np.ndarray:
+    """How far the sphere is inside the wall (geometry: its front x + r against the face)."""
+    return np.maximum(0.0, q + RADIUS - WALL)
+
+
+# ----------------------------------------------------------------------------- (a) it stops the robot
+
+
+@pytest.mark.parametrize("physical", [True, False])
+def test_a_physical_wall_stops_the_robot_a_virtual_one_does_not(tmp_path, physical):
+    """A joint impedance pulls the sphere 0.1 m past the wall face: the physical wall holds
+    it at the face (penetration below 1 mm, the contact solver's softness), the virtual one
+    lets it through to the target (penetration = target + r - face = 0.1 m)."""
+    target = WALL - RADIUS + 0.1
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(physical)], [_joint_pull(target)]))
+    res = simulate(sc)
+    q = res.series.q[:, 0]
+    pen = _penetration(q)
+    m = metrics.compute(res)
+    if physical:
+        assert pen.max() < 1e-3
+        assert q[-1] == pytest.approx(WALL - RADIUS, abs=1e-3)
+        assert m["contact_steps"] > 1000  # in contact from about 0.3 s on
+        assert m["obstacles"]["wall"]["contact_steps"] == m["contact_steps"]
+        assert m["contact_penetration_max"] < 1e-3
+    else:
+        assert pen[-1] == pytest.approx(0.1, abs=2e-3)  # at the target (settled within 2 mm)
+        for key in ("contact_steps", "contact_force_max", "contact_impulse", "contact_penetration_max", "obstacles"):
+            assert key not in m  # nothing measured: absent, not 0
+        assert res.series.contact_force.shape == (len(q), 0)
+        assert not [c for c in timeseries_frame(res).columns if c.startswith("contact_")]
+
+
+# ----------------------------------------------------------------------------- (b) the force, by statics
+
+
+@pytest.mark.parametrize("K", [100.0, 400.0])
+def test_b_contact_force_is_the_spring_force_at_rest(tmp_path, K):
+    """A Cartesian impedance (stiffness K along x) holds its target 2 cm behind the wall
+    face: at rest the wall must push back with F = K (x_d - x) (statics of the 1-DOF mass,
+    gravity off the joint), x at the face; the measured normal force equals it to 0.1 %,
+    and the impulse over the last 0.5 s equals F * 0.5 s."""
+    offset = 0.02
+    task = {"name": "press", "kind": "cartesian_position", "frame": "tip", "axes": ["x"], "stiffness": K,
+            "damping": 2.0 * math.sqrt(K), "target": [WALL - RADIUS + offset]}
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(True)], [task], duration=3.0))
+    res = simulate(sc)
+    s = res.series
+    x = s.q[-1, 0]
+    assert x == pytest.approx(WALL - RADIUS, abs=1e-3)  # at the face
+    F = K * (WALL - RADIUS + offset - x)  # the spring's force at rest
+    assert F == pytest.approx(K * offset, rel=0.05)
+    assert s.contact_force[-1, 0] == pytest.approx(F, rel=1e-3)
+    last = s.t >= s.t[-1] - 0.5 + 1e-9
+    assert float(np.sum(s.contact_force[last, 0]) * sc.sim.dt) == pytest.approx(F * 0.5, rel=2e-3)
+    m = metrics.compute(res)
+    assert m["contact_force_max"] >= F  # the impact comes on top of the static force
+    assert m["contact_impulse"] == pytest.approx(float(np.sum(s.contact_force[:, 0])) * sc.sim.dt)
+
+
+def test_b_two_physical_obstacles_are_reported_apart(tmp_path):
+    """Two physical walls, the pusher pressed against one: the overall metrics are those of
+    the touched one; the other reports 0 steps and 0 N (measured: no contact)."""
+    far = _wall(True, name="far")
+    far["position"] = [-1.0, 0.0, 0.0]
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(True), far], [_joint_pull(WALL)], duration=1.0))
+    m = metrics.compute(simulate(sc))
+    assert set(m["obstacles"]) == {"wall", "far"}
+    assert m["obstacles"]["far"] == {"contact_steps": 0, "contact_force_max": 0.0, "contact_impulse": 0.0,
+                                     "contact_penetration_max": 0.0}
+    assert m["obstacles"]["wall"]["contact_steps"] == m["contact_steps"] > 0
+    assert m["contact_impulse"] == m["obstacles"]["wall"]["contact_impulse"]
+
+
+# ----------------------------------------------------------------------------- shapes and motion
+
+
+@pytest.mark.parametrize("kind", ["sphere", "capsule", "cylinder", "mesh"])
+def test_every_obstacle_shape_stops_the_robot_at_its_surface(tmp_path, kind):
+    """Sphere (radius 0.05), capsule and cylinder (axis along z, radius 0.05) and a mesh cube
+    (OBJ, edge 0.1) centred 0.05 m behind the face x = WALL: the sphere stops where
+    geometry says, WALL - RADIUS (the convex hull of a mesh: its face)."""
+    extra: dict = {"radius": 0.05} if kind in ("sphere", "capsule", "cylinder") else {}
+    if kind in ("capsule", "cylinder"):
+        extra["length"] = 0.2
+    if kind == "mesh":
+        v = [(x, y, z) for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)]
+        faces = [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]
+        (tmp_path / "cube.obj").write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v)
+                                           + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces))
+        extra["file"] = "cube.obj"
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(True, kind=kind, **extra)], [_joint_pull(WALL)], duration=1.5))
+    q = simulate(sc).series.q[:, 0]
+    assert _penetration(q).max() < 1e-3
+    assert q[-1] == pytest.approx(WALL - RADIUS, abs=1e-3)
+
+
+def test_a_moving_physical_obstacle_pushes_the_robot(tmp_path):
+    """A physical sphere (r = 0.05) moving from x = 0.4 to -0.05 over 1 s pushes the pusher,
+    which a weak joint impedance holds at 0: the spheres meet when the ball is at 0.1
+    (t = 0.67 s); at the end they touch, the pusher at -0.05 - 0.05 - 0.05 = -0.15
+    (geometry), and the ball holds the spring's force K * 0.15 (statics)."""
+    traj = {"kind": "linear", "waypoints": [{"t": 0.0, "value": [0.4, 0.0, 0.0]}, {"t": 1.0, "value": [-0.05, 0.0, 0.0]}]}
+    ob = {"name": "ball", "kind": "sphere", "radius": 0.05, "trajectory": traj, "physical": True}
+    sc = _load(tmp_path, _scenario(tmp_path, [ob], [_joint_pull(0.0, K=20.0, D=10.0)], duration=1.5))
+    res = simulate(sc)
+    q = res.series.q[:, 0]
+    assert q[-1] == pytest.approx(-0.15, abs=2e-3)
+    assert np.abs(q[:650]).max() < 1e-9  # untouched until the ball arrives
+    m = metrics.compute(res)
+    assert 0 < m["contact_steps"] < 900
+    assert res.series.contact_force[-1, 0] == pytest.approx(20.0 * 0.15, rel=0.02)
+
+
+# ----------------------------------------------------------------------------- (c) loading errors
+
+
+def _error(tmp_path, doc) -> str:
+    with pytest.raises(ScenarioError) as ei:
+        _load(tmp_path, doc)
+    return str(ei.value)
+
+
+@pytest.mark.parametrize("value", ["yes", 1, None, [True]])
+def test_c_physical_must_be_a_boolean(tmp_path, value):
+    ob = _wall(None)
+    ob["physical"] = value
+    msg = _error(tmp_path, _scenario(tmp_path, [ob], [_joint_pull(0.1)]))
+    if value is None:  # YAML null: like the other keys, a missing value is not a boolean either
+        assert "world[0].physical" in msg
+    else:
+        assert "world[0].physical" in msg and "true" in msg and "false" in msg
+
+
+def test_c_a_physical_mesh_must_be_obj_or_stl(tmp_path):
+    ply = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+           "element face 4\nproperty list uchar int vertex_indices\nend_header\n"
+           "0 0 0\n0.1 0 0\n0 0.1 0\n0 0 0.1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n")
+    (tmp_path / "tet.ply").write_text(ply)
+    doc = _scenario(tmp_path, [_wall(True, kind="mesh", file="tet.ply")], [_joint_pull(0.1)])
+    msg = _error(tmp_path, doc)
+    assert "world[0].physical" in msg and "OBJ or STL" in msg and "tet.ply" in msg
+    doc["world"][0]["physical"] = False  # virtual: any mesh the distances read
+    _load(tmp_path, doc)
+
+
+def test_c_a_robot_without_collision_geometry_cannot_touch(tmp_path):
+    doc = yaml.safe_load((SCEN / "slider_wall.yaml").read_text())
+    doc["world"] = [{"name": "block", "kind": "box", "size": [0.1, 0.1, 0.1], "position": [1.0, 0, 0],
+                     "physical": True}]
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ScenarioError) as ei:
+        load_scenario(f)
+    assert "world[0].physical" in str(ei.value) and "<collision>" in str(ei.value)
+
+
+def test_c_validate_refuses_it_in_one_paragraph(tmp_path):
+    from click.testing import CliRunner
+
+    from nscli.cli import main
+
+    ob = _wall(None)
+    ob["physical"] = "on"
+    doc = _scenario(tmp_path, [ob], [_joint_pull(0.1)])
+    f = tmp_path / "push.yaml"
+    f.write_text(yaml.safe_dump(doc))
+    r = CliRunner().invoke(main, ["validate", str(f)])
+    assert r.exit_code == 1
+    assert "world[0].physical" in r.output and "Traceback" not in r.output
+
+
+# ----------------------------------------------------------------------------- (d) virtual stays virtual
+
+
+def test_d_physical_false_is_the_default_and_is_not_written_into_the_resolved_scenario(tmp_path):
+    """Virtual scenarios keep their resolved scenario (and so their baselines' notes) as before;
+    a given `physical` is kept."""
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(None)], [_joint_pull(0.1)]))
+    assert sc.world[0].physical is False and "physical" not in sc.resolved["world"][0]
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(True)], [_joint_pull(0.1)]))
+    assert sc.world[0].physical is True and sc.resolved["world"][0]["physical"] is True
+
+
+def test_d_virtual_runs_load_the_stripped_robot(monkeypatch):
+    """Without physical obstacles the plant is built without geometry (nothing to touch)."""
+    from nscli import plant as plant_mod
+
+    seen = []
+    orig = plant_mod._URDFs.get
+
+    def spy(self, robot, geometry):
+        seen.append(geometry)
+        return orig(self, robot, geometry)
+
+    monkeypatch.setattr(plant_mod._URDFs, "get", spy)
+    sc = load_scenario(SCEN / "panda_table.yaml")
+    sc.sim = dataclasses.replace(sc.sim, duration=0.01)  # a few steps suffice
+    simulate(sc)
+    assert seen == [False]
+
+
+def test_metrics_json_of_a_physical_run_round_trips(tmp_path):
+    """The contact metrics are plain JSON numbers."""
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(True)], [_joint_pull(WALL)], duration=0.5))
+    m = metrics.compute(simulate(sc))
+    assert json.loads(json.dumps(m))["obstacles"]["wall"]["contact_steps"] == m["contact_steps"]
