@@ -165,6 +165,12 @@ DIRECTIONS: dict[str, Tolerance] = {
     "time_in_contact_zone": _tol("either", 0.0, ONE_STEP),  # [s]
     "min_distance": _tol("higher", PHYSICS_REL, 1e-9),  # [m] collision constraints
     "penetration_max": _tol("lower", PHYSICS_REL, 1e-9),  # [m]
+    # the plant's contacts with physical obstacles (overall and obstacles.<name>.<metric>); a 1e-9
+    # rad change of q0 moved them by <= 8.4e-8 relative (panda_table_physical_wrist_only)
+    "contact_steps": _tol("lower", 0.0, 0.0),  # [count]
+    "contact_force_max": _tol("lower", PHYSICS_REL, 1e-6),  # [N]
+    "contact_impulse": _tol("lower", PHYSICS_REL, 1e-9),  # [N s]
+    "contact_penetration_max": _tol("lower", PHYSICS_REL, 1e-9),  # [m]
     # per schedule event, events[<k>].<metric> (torque_jump_max, torque_rate_violations, kind: as above)
     "index": EXACT,
     "tasks": EXACT,
@@ -194,7 +200,10 @@ TOP_METRICS = {"steps", "diverged", "diverged_at", "diverged_reason", "torque_ju
                "feasibility_ratio_min", "tau_mu_power_max", "tau_mu_max"}
 EVENT_METRICS = {"index", "kind", "tasks", "at", "over", "torque_jump_max", "torque_rate_violations",
                  "priority_leak_max_during", "priority_leak_max_after", "settling_time_after"}
-LEVEL_METRICS = (set(DIRECTIONS) - TOP_METRICS - EVENT_METRICS - {"steps", "diverged"}) | {"feasibility_ratio_min", "kind"}
+#: the plant's contacts (scenarios with physical obstacles): overall, and obstacles.<name>.<metric>
+CONTACT_METRICS = {"contact_steps", "contact_force_max", "contact_impulse", "contact_penetration_max"}
+LEVEL_METRICS = (set(DIRECTIONS) - TOP_METRICS - EVENT_METRICS - CONTACT_METRICS - {"steps", "diverged"}) | \
+    {"feasibility_ratio_min", "kind"}
 
 
 def default_tolerance(key: str) -> Tolerance:
@@ -477,8 +486,27 @@ def _check_metric_key(f: str, path: str, key: str, sc: Any) -> None:
         if parts[2] not in LEVEL_METRICS:
             raise SuiteError(f, path, f"unknown level metric; {did_you_mean(parts[2], sorted(LEVEL_METRICS))}")
         return
+    if parts[0] in CONTACT_METRICS or parts[0] == "obstacles":
+        _check_contact_key(f, path, parts, sc)
+        return
     if len(parts) != 1 or key not in TOP_METRICS:
-        raise SuiteError(f, path, f"unknown metric; {did_you_mean(key, sorted(TOP_METRICS) + ['levels.<task>.<metric>'])}")
+        raise SuiteError(f, path, f"unknown metric; {did_you_mean(key, sorted(TOP_METRICS | CONTACT_METRICS) + ['levels.<task>.<metric>', 'obstacles.<name>.<metric>'])}")
+
+
+def _check_contact_key(f: str, path: str, parts: list[str], sc: Any) -> None:
+    """``contact_*`` or ``obstacles.<name>.contact_*``: only of scenarios with physical obstacles."""
+    if parts[0] == "obstacles" and len(parts) != 3:
+        raise SuiteError(f, path, "obstacle metrics are obstacles.<name>.<metric>")
+    if parts[-1] not in CONTACT_METRICS or (parts[0] != "obstacles" and len(parts) != 1):
+        raise SuiteError(f, path, f"unknown contact metric; {did_you_mean(parts[-1], sorted(CONTACT_METRICS))}")
+    if sc is None:
+        return
+    phys = [ob.name for ob in getattr(sc, "world", []) if getattr(ob, "physical", False)]
+    if not phys:
+        raise SuiteError(f, path, f"{sc.name} has no physical obstacle (`physical: true` in world), so the plant "
+                                  "measures no contact")
+    if parts[0] == "obstacles" and parts[1] not in phys:
+        raise SuiteError(f, path, f"no physical obstacle {parts[1]!r} in {sc.name}; {did_you_mean(parts[1], phys)}")
 
 
 # --------------------------------------------------------------------------- running

@@ -203,6 +203,40 @@ runs:
         expect:
           torque_jump_max: {gt: 1.0}                     # [Nm] the defect the band removes
 
+  # the table physical (issue 14 item 6): the plant collides with it. Guarded by the
+  # avoidance, no method touches it (the plant measures no contact)
+  - scenario: panda_table_physical.yaml
+    expect:
+      contact_steps: {eq: 0}                             # the plant measured no contact
+      contact_force_max: {eq: 0.0}                       # [N]
+      levels.table_avoidance.min_distance: {gt: 0.02}    # [m] (0.021 hqp .. 0.044 dls)
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.19)
+      discontinuous:
+        expect:
+          torque_jump_max: {gt: 5.0}                     # [Nm] (47)
+      dls: {}
+      hqp: {}
+      weighted: {}
+  # the avoidance on the wrist only: the fingers press on the table (the TCP is commanded
+  # 35 mm into it) while the constraint's own distance stays positive; at rest the table
+  # holds the TCP impedance's force, K_z (z - z_d) = 50.1 N (statics; tests/test_physical.py)
+  - scenario: panda_table_physical.yaml
+    name: panda_table_physical_wrist_only
+    set: {tasks.table_avoidance.links: [panda_link7]}
+    methods:
+      continuous:
+        expect:
+          contact_steps: {gt: 2000}                      # from t = 2.64 s on (2358)
+          contact_impulse: {gt: 100.0}                   # [N s] ~50 N for 2.36 s (110.8)
+          contact_force_max: {gt: 500.0}                 # [N] the impact step (1199)
+          contact_penetration_max: {lt: 1.0e-4}          # [m] the contact solver's (1.7e-5)
+          levels.table_avoidance.penetration_max: {eq: 0.0}   # what the controller saw of it
+          levels.table_avoidance.min_distance: {gt: 0.05}     # [m] the wrist stays away (0.075)
+
   # a bare URDF (mesh collision geometry, continuous joints) drawing a circle past a ball
   - scenario: arm4c_circle.yaml
     expect:

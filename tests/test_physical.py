@@ -276,3 +276,68 @@ def test_metrics_json_of_a_physical_run_round_trips(tmp_path):
     sc = _load(tmp_path, _scenario(tmp_path, [_wall(True)], [_joint_pull(WALL)], duration=0.5))
     m = metrics.compute(simulate(sc))
     assert json.loads(json.dumps(m))["obstacles"]["wall"]["contact_steps"] == m["contact_steps"]
+
+
+# ----------------------------------------------------------------------------- the Panda on a physical table
+
+
+def _panda(tmp_path, links=None, physical=True, duration=None):
+    doc = yaml.safe_load((SCEN / "panda_table_physical.yaml").read_text())
+    if links is not None:
+        doc["tasks"][0]["links"] = links
+    doc["world"][0]["physical"] = physical
+    if duration is not None:
+        doc["sim"]["duration"] = duration
+    f = SCEN / "panda_table_physical.yaml"
+    from nscli.scenario import load_dict
+
+    return load_dict(doc, str(f), f.parent)
+
+
+def test_the_robot_does_not_collide_with_itself(tmp_path):
+    """The Panda's collision spheres and capsules overlap at the joints (PyBullet's own
+    closest-point query finds pairs at distance <= 0), yet the contact solver makes no
+    contact between its links: self collision is off (no URDF_USE_SELF_COLLISION)."""
+    from nscli.plant import Plant
+    from nscli.world import physical
+
+    sc = _panda(tmp_path)
+    with Plant(sc.robot, sc.sim.dt, sc.sim.gravity, sc.q0, obstacles=tuple(physical(sc.world))) as pl:
+        p = pl.p
+        assert len(p.getClosestPoints(pl.body, pl.body, 0.0, physicsClientId=pl.cid)) > 0
+        for _ in range(3):
+            pl.step(np.zeros(sc.robot.nv))
+            assert p.getContactPoints(bodyA=pl.body, bodyB=pl.body, physicsClientId=pl.cid) == ()
+
+
+def test_collision_geometry_without_contact_changes_no_number(tmp_path):
+    """Loaded with its collision geometry and a table it never touches (the avoidance keeps
+    it 34 mm away), the robot moves bit for bit as the stripped one past a virtual table."""
+    a = simulate(_panda(tmp_path, physical=True, duration=3.0)).series
+    b = simulate(_panda(tmp_path, physical=False, duration=3.0)).series
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.tau, b.tau)
+    assert not a.contact_force.any()
+
+
+def test_b_panda_fingers_press_with_the_tcp_impedance_force(tmp_path):
+    """Avoidance on the wrist only: the TCP pose impedance (K_z = 1000 N/m) is commanded
+    35 mm into the table and the fingers land on it. At rest the table must carry the
+    impedance's vertical force K_z (z_tcp - z_d), with z_tcp from Pinocchio's kinematics
+    of the final q (statics: the levels below the TCP are projected into its null space,
+    so they add no force there); measured to 0.1 %. The constraint's own distance (the
+    wrist to the table) never sees the contact."""
+    import pinocchio as pin
+
+    sc = _panda(tmp_path, links=["panda_link7"])
+    res = simulate(sc)
+    s = res.series
+    rm = sc.robot
+    data = rm.model.createData()
+    pin.framesForwardKinematics(rm.model, data, rm.to_pin(s.q[-1]))
+    z_tcp = data.oMf[rm.model.getFrameId("panda_hand_tcp")].translation[2]
+    z_d = 0.13688  # the scenario's last waypoint
+    F = 1000.0 * (z_tcp - z_d)
+    assert 40.0 < F < 60.0  # the TCP rests 15 mm above the top (the finger bodies reach below it): 50 mm above z_d
+    assert s.contact_force[-1, 0] == pytest.approx(F, rel=1e-3)
+    m = metrics.compute(res)
+    assert m["levels"]["table_avoidance"]["penetration_max"] == 0.0 and m["contact_steps"] > 2000
