@@ -99,7 +99,7 @@ def test_every_metric_has_a_direction():
     """Each metric nscli.metrics writes is in the table (add new metrics to DIRECTIONS)."""
     src = (ROOT / "nscli" / "metrics.py").read_text()
     keys = set(re.findall(r'(?:out|L)\["(\w+)"\]', src)) | set(re.findall(r'"(\w+)":', src))
-    unknown = keys - set(chk.DIRECTIONS) - set(chk.TIMING) - {"diverged_at", "diverged_reason", "levels", "events", "method"}
+    unknown = keys - set(chk.DIRECTIONS) - set(chk.TIMING) - {"diverged_at", "diverged_reason", "levels", "events", "method", "obstacles"}
     assert not unknown, f"add to nscli.check.DIRECTIONS: {sorted(unknown)}"
     fake = SimpleNamespace(series=SimpleNamespace(step_ns=np.array([1000, 2000]), t=np.zeros(2),
                                                   phase_ns=np.ones((2, 8), dtype=np.int64)),
