@@ -73,6 +73,7 @@ class RunData:
     points: np.ndarray | None = None  # (N, r, 2, 3) nearest points [robot, other] of distance constraints
     distance: np.ndarray | None = None  # (N, r) true minimum distance of distance constraints (nan otherwise)
     saturated: np.ndarray | None = None  # (N,) the applied torque was clipped at an effort limit
+    contact_force: dict[str, np.ndarray] | None = None  # physical obstacle -> (N,) summed normal force [N]
     doc: dict | None = None  # metrics.json when known
     wall_s: float | None = None
 
@@ -127,7 +128,8 @@ class RunData:
             tau_levels=s.tau_levels, tau_raw=s.tau_raw, error=s.error, potential=s.potential, kinetic=s.kinetic,
             gate=s.gate, act_min=s.act_min, z=s.z, leak_acc=s.leak_acc, leak_force=s.leak_force,
             step_us=s.step_ns / 1e3, points=getattr(s, "points", None), distance=getattr(s, "distance", None),
-            saturated=getattr(s, "saturated", None), doc=doc, wall_s=res.wall_s,
+            saturated=getattr(s, "saturated", None), contact_force=_contacts(sc, getattr(s, "contact_force", None)),
+            doc=doc, wall_s=res.wall_s,
         )
 
     @classmethod
@@ -181,8 +183,39 @@ class RunData:
             leak_acc=cols("leak.{}", tasks), leak_force=cols("leak_force.{}", tasks),
             step_us=df["step_time_us"].to_numpy(dtype=float) if "step_time_us" in df else np.zeros(N),
             points=points, distance=cols("distance.{}", tasks, np.nan),
-            saturated=df["saturated"].to_numpy(dtype=bool) if "saturated" in df else None, doc=doc,
+            saturated=df["saturated"].to_numpy(dtype=bool) if "saturated" in df else None,
+            contact_force={ob.name: df[f"contact_force.{ob.name}"].to_numpy(dtype=float) for ob in obstacles_of(sc)
+                           if getattr(ob, "physical", False) and f"contact_force.{ob.name}" in df} or None,
+            doc=doc,
         )
+
+
+def _contacts(sc, force) -> dict[str, np.ndarray] | None:
+    """Physical obstacle -> its column of Series.contact_force (None without physical obstacles)."""
+    from ..world import physical
+
+    phys = physical(list(getattr(sc, "world", None) or []))
+    if not phys or force is None or np.ndim(force) != 2 or np.shape(force)[1] != len(phys):
+        return None
+    return {ob.name: force[:, i] for i, ob in enumerate(phys)}
+
+
+def body_placements(robot) -> list[tuple[str, object, object]]:
+    """(link, body, pose of the body's shape frame in the link's frame, a pinocchio.SE3) of every
+    collision body of the controller (:attr:`nscli.robot.RobotModel.bodies`).
+
+    A body's placement is given in its joint's frame; the link's frame is the URDF link the
+    viewers attach geometry to (the same joint carries both, so the pose is constant)."""
+    import pinocchio as pin
+
+    m = robot.model
+    out = []
+    for body in getattr(robot, "bodies", []) or []:
+        fr = m.frames[m.getFrameId(body.link)]
+        rel = pin.SE3(fr.placement).inverse() * pin.SE3(body.R, body.t) if fr.parentJoint == body.joint \
+            else pin.SE3(body.R, body.t)
+        out.append((body.link, body, rel))
+    return out
 
 
 def rebuild_scenario(doc: dict, where: Path | None = None):

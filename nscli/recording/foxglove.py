@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import obstacles_of, quaternions
+from .data import body_placements, obstacles_of, quaternions
 
 WORLD_FRAME = "world"
 OFFICIAL = ("foxglove.FrameTransforms", "foxglove.JointStates", "foxglove.SceneUpdate")
@@ -35,7 +35,8 @@ MEDIA_TYPES = {".dae": "model/vnd.collada+xml", ".stl": "model/stl", ".obj": "mo
                ".glb": "model/gltf-binary", ".gltf": "model/gltf+json"}
 ROBOT_COLOR = {"r": 0.75, "g": 0.75, "b": 0.78, "a": 1.0}
 COLLISION_COLOR = {"r": 0.95, "g": 0.55, "b": 0.1, "a": 0.35}
-OBSTACLE_COLOR = {"r": 0.59, "g": 0.61, "b": 0.67, "a": 0.65}
+OBSTACLE_COLOR = {"r": 0.59, "g": 0.61, "b": 0.67, "a": 0.65}  # virtual: seen by the controller only
+PHYSICAL_COLOR = {"r": 0.72, "g": 0.36, "b": 0.22, "a": 0.9}  # physical: the plant collides with it
 ZERO_DURATION = {"sec": 0, "nsec": 0}
 #: raw bytes of URDF meshes embedded per log; past it meshes are referenced by their URDF URI
 #: (``package://...``, which Foxglove's desktop app resolves through ROS_PACKAGE_PATH)
@@ -294,16 +295,9 @@ def visual_entities(robot, stamp: dict) -> list[dict]:
 
 def robot_entities(robot, stamp: dict) -> list[dict]:
     """Visual geometry (one entity per link) and collision bodies (``collision/<link>``), link-locked."""
-    import pinocchio as pin
-
     out = visual_entities(robot, stamp)
-    m = robot.model
     coll: dict[str, dict] = {}
-    for body in getattr(robot, "bodies", []):
-        fid = m.getFrameId(body.link)
-        fr = m.frames[fid]
-        rel = pin.SE3(fr.placement).inverse() * pin.SE3(body.R, body.t) if fr.parentJoint == body.joint \
-            else pin.SE3(body.R, body.t)
+    for link, body, rel in body_placements(robot):
         for key, items in shape_primitives(body.shape, _se3_pose(rel), COLLISION_COLOR).items():
             coll.setdefault(body.link, {}).setdefault(key, []).extend(items)
     out += [entity(link, f"collision/{link}", stamp, **prims) for link, prims in coll.items()]
@@ -312,7 +306,8 @@ def robot_entities(robot, stamp: dict) -> list[dict]:
 
 def obstacle_entities(sc, stamp: dict) -> list[dict]:
     return [entity(obstacle_frame(ob.name), f"obstacle/{ob.name}", stamp,
-                   **shape_primitives(ob.shape, pose(), OBSTACLE_COLOR)) for ob in obstacles_of(sc)]
+                   **shape_primitives(ob.shape, pose(), PHYSICAL_COLOR if getattr(ob, "physical", False)
+                                      else OBSTACLE_COLOR)) for ob in obstacles_of(sc)]
 
 
 def scene_update(entities: list[dict]) -> bytes:

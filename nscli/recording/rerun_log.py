@@ -9,7 +9,12 @@ method ``m`` (a single run is a tree of one)::
     /m/tf_root                  attaches the URDF root frame to the entity /m
     /m/joints/<joint>           Transform3D per URDF joint: fixed joints static, movable
                                 joints over sim_time from the recorded q
-    /m/world/obstacles/<name>   obstacles (fixed: static; moving: Transform3D over time)
+    /m/collision_bodies/<link>/<body>   the controller's collision bodies of the collision and
+                                self_collision constraints (spheres, capsules, boxes), each in
+                                its link's frame (CoordinateFrame "m/<link>"), translucent orange
+    /m/world/obstacles/<name>   obstacles (fixed: static; moving: Transform3D over time); virtual
+                                ones translucent grey, physical ones (the plant collides with
+                                them) opaque brick red, with ``physical`` as a property
     /m/world/nearest/<task>     nearest-point segment per distance constraint, coloured
                                 by its activation (green 0 -> red 1)
     /m/world/target/<task>      the reference point of Cartesian position tasks (every 10 ms)
@@ -19,6 +24,7 @@ method ``m`` (a single run is a tree of one)::
     /m/error/<task>, /m/leak/<task>, /m/leak_force/<task>, /m/energy/<task>
     /m/distance/<task>          true minimum distance of distance constraints
     /m/tau/saturated            1 where the applied torque was clipped at an effort limit
+    /m/contact_force/<name>     summed normal force of the plant's contacts with a physical obstacle
     /m/q, /m/qd, /m/step_time_us
     /m/summary                  the metrics as a text document
 
@@ -36,12 +42,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import RunData, flatten, obstacles_of
+from .data import RunData, body_placements, flatten, obstacles_of
 
 TIMELINE = "sim_time"
 METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
 MOVABLE = ("revolute", "continuous", "prismatic")
 TARGET_PERIOD = 0.01  # [s] sampling of the reference-point markers (the time series keep every step)
+BODY_COLOR = [242, 140, 26, 110]  # the controller's collision bodies: translucent orange
+VIRTUAL_COLOR = [150, 155, 170, 160]  # obstacles only the controller sees
+PHYSICAL_COLOR = [184, 92, 56, 235]  # obstacles the plant collides with
 
 
 def _rgb(h: float, light: float = 0.5, sat: float = 0.75) -> list[int]:
@@ -148,6 +157,20 @@ class _Writer:
             rec.send_columns(path, indexes=self.times,
                              columns=joint.compute_transform_columns(values.tolist(), clamp=False))
 
+    def collision_bodies(self) -> None:
+        """The bodies the collision / self_collision constraints use, each in its link's frame."""
+        rr, rec, m = self.rr, self.rec, self.m
+        used = used_bodies(self.run.scenario)
+        for link, body, rel in body_placements(self.run.scenario.robot):
+            if id(body) not in used:
+                continue
+            arch = _shape_archetype(rr, body.shape, np.asarray(rel.rotation), np.asarray(rel.translation), BODY_COLOR)
+            if arch is None:
+                continue
+            path = f"/{m}/collision_bodies/{_part(link)}/{_part(body.name)}"
+            rec.log(path, rr.CoordinateFrame(f"{m}/{link}"), static=True)
+            rec.log(path, arch, static=True)
+
     def world(self) -> None:
         rr, rec, m, run = self.rr, self.rec, self.m, self.run
         for ob in obstacles_of(run.scenario):
@@ -215,6 +238,8 @@ class _Writer:
             self.level_scalar("distance", d, run.levels[i])
         if run.saturated is not None:
             self.scalars(f"/{m}/tau/saturated", np.asarray(run.saturated, dtype=float), ["clipped at effort limit"])
+        for name, f in (run.contact_force or {}).items():
+            self.scalars(f"/{m}/contact_force/{_part(name)}", f, [f"contact force on {name}"])
         events = [e for e in ((run.doc or {}).get("metrics") or {}).get("events") or [] if e.get("at") is not None]
         if events:  # schedule events on the time axis: 1 inside an event's window
             win = np.zeros((len(run.t), len(events)))
@@ -283,11 +308,43 @@ def _rot_quat(R: np.ndarray) -> list[float]:
     return [float(x) for x in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
 
 
+def used_bodies(sc) -> set[int]:
+    """ids of the robot bodies the scenario's distance constraints use (``bodies``, ``pairs``)."""
+    out: set[int] = set()
+    for task in sc.tasks:
+        for b in getattr(task, "bodies", None) or []:
+            out.add(id(b))
+        for pair in getattr(task, "pairs", None) or []:
+            out.update(id(b) for b in pair)
+    return out
+
+
+def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
+    """A robot body's shape (capsule, sphere = capsule with p0 == p1, box) posed by (R, p) in its
+    link's frame; None for a kind drawn otherwise (meshes: the URDF's own collision geometry)."""
+    kind = getattr(shape, "kind", "")
+    if kind == "capsule":
+        a0 = R @ np.asarray(shape.p0, dtype=float) + p
+        a1 = R @ np.asarray(shape.p1, dtype=float) + p
+        length = float(np.linalg.norm(a1 - a0))
+        if length < 1e-12:
+            r = float(shape.radius)
+            return rr.Ellipsoids3D(centers=[a0], half_sizes=[[r, r, r]], colors=[color], fill_mode="solid")
+        return rr.Capsules3D(lengths=[length], radii=[float(shape.radius)], translations=[a0],
+                             quaternions=[_quat_z_to(a1 - a0)], colors=[color], fill_mode="solid")
+    if kind == "box":
+        return rr.Boxes3D(centers=[p], half_sizes=[list(shape.half)], quaternions=[_rot_quat(R)], colors=[color],
+                          fill_mode="solid")
+    return None
+
+
 def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
-    """One obstacle (nscli.world.Obstacle: shape, R, position Reference) as a rerun primitive."""
+    """One obstacle (nscli.world.Obstacle: shape, R, position Reference) as a rerun primitive;
+    physical ones (the plant collides with them) in another colour than virtual ones."""
     shape = getattr(ob, "shape", None)
     kind = getattr(shape, "kind", "")
-    grey = [150, 155, 170, 160]
+    phys = bool(getattr(ob, "physical", False))
+    grey = PHYSICAL_COLOR if phys else VIRTUAL_COLOR
     if kind == "box":
         arch = rr.Boxes3D(half_sizes=[shape.half], colors=[grey], fill_mode="solid")
     elif kind == "capsule":
@@ -303,6 +360,7 @@ def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
     else:
         return
     rec.log(path, arch, static=True)
+    rec.log(path, rr.AnyValues(physical=[phys]), static=True)
     R = getattr(ob, "R", np.eye(3))
     moving = getattr(ob, "moving", None)
     if moving is None:  # nscli.world.Obstacle: moving when its position reference changes over the run
@@ -398,6 +456,9 @@ def blueprint(runs: list[RunData]):
         overview.append(ts(f"activation variable z [{_units(*(lv.unit for lv in con))}]", per_method("z/**"), len(con)))
         if first.distances():
             overview.append(ts("distance (true minimum) [m]", per_method("distance/**"), len(first.distances())))
+    if first.contact_force:
+        overview.append(ts("contact force on physical obstacles (plant) [N]", per_method("contact_force/**"),
+                           len(first.contact_force)))
     overview.append(ts(f"task error |x - x_d| [{_units(*(lv.unit for lv in first.regular))}] (constraints: z past "
                        "start)", per_method("error/**"), nl))
     overview.append(ts("priority leak |J_i M^-1 sum_{l>i} tau_l| [units of x_i / s^2]", per_method("leak/**"), nl))
@@ -460,6 +521,7 @@ def write_rrd(runs: list[RunData], path: Path, recording_id: str | None = None) 
             w = _Writer(rr, rec, run, k if compare else None)
             rec.log(f"/{run.method}", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
             w.robot()
+            w.collision_bodies()
             w.summary()
             if len(run.t):
                 w.world()
