@@ -189,3 +189,25 @@ def test_findings_slider_rows_fresh(n_max):
     c = cells(FINDINGS, f"| {n_max} |")
     assert c[1:] == [fixed(2)(mc["torque_jump_max"]), g(3)(md["torque_jump_max"]),
                      i(md["levels"]["wall"]["activation_switches"])]
+
+
+def test_findings_physical_table():
+    """The physical-table table, against the baselines of its suite runs."""
+    rows = [(f"| {meth} |", f"panda_table_physical/{meth}") for meth in ("continuous", "discontinuous", "dls", "hqp",
+                                                                        "weighted")]
+    rows.append(("| continuous, avoidance on the wrist only |", "panda_table_physical_wrist_only/continuous"))
+    doc = section("Obstacles the plant can touch")
+    for prefix, run in rows:
+        c = cells(doc, prefix)
+        assert c[1:] == [i(m(run, "contact_steps")), g(4)(m(run, "contact_force_max")), g(4)(m(run, "contact_impulse")),
+                         fixed(4)(m(run, "levels.table_avoidance.min_distance")), g(3)(m(run, "torque_jump_max")),
+                         i(m(run, "torque_rate_violations"))], (prefix, c)
+    w = "panda_table_physical_wrist_only/continuous"
+    text = " ".join(doc.split())
+    assert f"land at t = {5.0 - m(w, 'contact_steps') * 0.001:.3f} s" in text  # in contact from then to the end
+    assert f"({g(4)(m(w, 'contact_force_max'))} N for 1 ms" in text
+    assert f"by at most {g(2)(m(w, 'contact_penetration_max'))} m" in text
+    assert f"({g(3)(m(w, 'torque_jump_max'))} Nm, {i(m(w, 'torque_rate_violations'))} violations)" in text
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"(a {g(4)(m(w, 'contact_force_max'))} N impact step)" in readme
+    assert f"stay in contact for {i(m(w, 'contact_steps'))} steps" in readme

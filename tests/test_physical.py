@@ -341,3 +341,10 @@ def test_b_panda_fingers_press_with_the_tcp_impedance_force(tmp_path):
     assert s.contact_force[-1, 0] == pytest.approx(F, rel=1e-3)
     m = metrics.compute(res)
     assert m["levels"]["table_avoidance"]["penetration_max"] == 0.0 and m["contact_steps"] > 2000
+    # the numbers README and docs/findings.md quote
+    root = SCEN.parent
+    readme, findings = (" ".join((root / f).read_text().split()) for f in ("README.md", "docs/findings.md"))
+    for text in (readme, findings):
+        assert f"carries {s.contact_force[-1, 0]:.2f} N" in text
+    assert f"K_z (z - z_d) = {F:.2f} N" in readme
+    assert f"1000 N/m x {1000.0 * (z_tcp - z_d):.2f} mm" in findings
