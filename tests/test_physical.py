@@ -348,3 +348,29 @@ def test_b_panda_fingers_press_with_the_tcp_impedance_force(tmp_path):
         assert f"carries {s.contact_force[-1, 0]:.2f} N" in text
     assert f"K_z (z - z_d) = {F:.2f} N" in readme
     assert f"1000 N/m x {1000.0 * (z_tcp - z_d):.2f} mm" in findings
+
+
+# ----------------------------------------------------------------------------- suite expectations
+
+
+@pytest.mark.parametrize("scenario, key, msg", [
+    ("slider_wall.yaml", "contact_steps", "has no physical obstacle"),
+    ("panda_table_physical.yaml", "obstacles.chair.contact_steps", "no physical obstacle 'chair'"),
+    ("panda_table_physical.yaml", "obstacles.table.contact_force", "unknown contact metric"),
+    ("panda_table_physical.yaml", "contact_forces_max", "unknown"),
+])
+def test_suite_contact_expectations_are_checked(tmp_path, scenario, key, msg):
+    """A contact claim on a scenario without physical obstacles (nothing is measured there), on
+    an obstacle that is not physical, or of a metric that does not exist is refused at load."""
+    from nscli.check import SuiteError, load_suite
+
+    f = tmp_path / "suite.yaml"
+    f.write_text(yaml.safe_dump({"suite": 1, "runs": [{"scenario": str(SCEN / scenario), "methods": ["continuous"],
+                                                       "expect": {key: {"eq": 0}}}]}))
+    with pytest.raises(SuiteError) as ei:
+        load_suite(f)
+    assert msg in str(ei.value) and "expect" in str(ei.value)
+    f.write_text(yaml.safe_dump({"suite": 1, "runs": [{"scenario": str(SCEN / "panda_table_physical.yaml"),
+                                                       "methods": ["continuous"],
+                                                       "expect": {"obstacles.table.contact_steps": {"eq": 0}}}]}))
+    load_suite(f)
