@@ -212,7 +212,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     N = sc.sim.steps
     dt = sc.sim.dt
     wall0 = time.perf_counter()
-    phys = tuple(physical(sc.world))  # obstacles the plant collides with (none: the robot has no geometry)
+    phys = tuple(physical(sc.world))  # obstacles the plant collides with (none: the robot loads without geometry)
     ser = _alloc(N, n, r, len(phys))
     ctl = Controller(sc)
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp, kernels=ctl.kernels)
