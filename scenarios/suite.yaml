@@ -237,6 +237,30 @@ runs:
           levels.table_avoidance.penetration_max: {eq: 0.0}   # what the controller saw of it
           levels.table_avoidance.min_distance: {gt: 0.05}     # [m] the wrist stays away (0.075)
 
+  # the same descent in 0.3 s instead of 3 s (peak TCP speed ~2 m/s): the repulsive potential
+  # of the projector methods (2000 N/m over the 30 mm band) does not absorb the arm's kinetic
+  # energy, the hand hits the table once (one step's impulse, several kN) and bounces off; the
+  # QP peers' barrier (z'' bounded, damped critically, full torque authority) stops it in time
+  - scenario: panda_table_physical.yaml
+    name: panda_table_physical_fast
+    set: {tasks.tcp.trajectory.waypoints.1.t: 0.8, sim.duration: 1.8}
+    methods:
+      continuous:
+        expect:
+          contact_impulse: {gt: 1.0}                     # [N s] (7.07)
+      discontinuous:
+        expect:
+          contact_impulse: {gt: 1.0}                     # [N s] (7.21)
+      dls:
+        expect:
+          contact_impulse: {gt: 1.0}                     # [N s] (5.17)
+      hqp:
+        expect:
+          contact_steps: {eq: 0}
+      weighted:
+        expect:
+          contact_steps: {eq: 0}
+
   # a bare URDF (mesh collision geometry, continuous joints) drawing a circle past a ball
   - scenario: arm4c_circle.yaml
     expect:

@@ -198,7 +198,7 @@ def test_findings_physical_table():
     rows.append(("| continuous, avoidance on the wrist only |", "panda_table_physical_wrist_only/continuous"))
     doc = section("Obstacles the plant can touch")
     for prefix, run in rows:
-        c = cells(doc, prefix)
+        c = _row_cells(doc, prefix, 0)  # the first table's row
         assert c[1:] == [i(m(run, "contact_steps")), g(4)(m(run, "contact_force_max")), g(4)(m(run, "contact_impulse")),
                          fixed(4)(m(run, "levels.table_avoidance.min_distance")), g(3)(m(run, "torque_jump_max")),
                          i(m(run, "torque_rate_violations"))], (prefix, c)
@@ -211,3 +211,30 @@ def test_findings_physical_table():
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert f"(a {g(4)(m(w, 'contact_force_max'))} N impact step)" in readme
     assert f"stay in contact for {i(m(w, 'contact_steps'))} steps" in readme
+
+
+def test_findings_physical_table_fast():
+    doc = section("Obstacles the plant can touch")
+    for meth in ("continuous", "discontinuous", "dls", "hqp", "weighted"):
+        run = f"panda_table_physical_fast/{meth}"
+        c = _row_cells(doc, f"| {meth} |", 1)  # the second table's row
+        assert c[1:] == [i(m(run, "contact_steps")), g(4)(m(run, "contact_force_max")), g(3)(m(run, "contact_impulse")),
+                         fixed(4)(m(run, "levels.table_avoidance.min_distance")),
+                         i(m(run, "torque_saturation_steps"))], (meth, c)
+    f = "panda_table_physical_fast/"
+    imp = [m(f + meth, "contact_impulse") for meth in ("continuous", "discontinuous", "dls")]
+    sat = [m(f + meth, "torque_saturation_steps") for meth in ("continuous", "discontinuous", "dls")]
+    clear = [m(f + meth, "levels.table_avoidance.min_distance") * 1e3 for meth in ("hqp", "weighted")]
+    text = " ".join(doc.split())
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"one step's impulse of {min(imp):.0f}-{max(imp):.0f} N s" in text
+    assert f"hit the table once, {min(imp):.0f}-{max(imp):.0f} N s in one step" in readme
+    assert f"clipped in {min(sat)}-{max(sat)} steps" in text
+    assert f"stops the hand {min(clear):.0f}-{max(clear):.0f} mm above" in text
+    assert f"stops the hand {min(clear):.0f}-{max(clear):.0f} mm above" in readme
+
+
+def _row_cells(doc: str, prefix: str, k: int) -> list[str]:
+    """The cells of the k-th table row starting with ``prefix`` (two tables share row names)."""
+    lines = [ln for ln in doc.splitlines() if ln.startswith(prefix)]
+    return [c.strip() for c in lines[k].strip().strip("|").split("|")]

@@ -374,3 +374,51 @@ def test_suite_contact_expectations_are_checked(tmp_path, scenario, key, msg):
                                                        "methods": ["continuous"],
                                                        "expect": {"obstacles.table.contact_steps": {"eq": 0}}}]}))
     load_suite(f)
+
+
+def test_a_slower_fast_descent_is_avoided_by_every_projector_method(tmp_path):
+    """docs/findings.md: descending in 0.5 s (instead of the suite's 0.3 s) the projector
+    methods no longer touch the table, their avoidance stopping the hand 4.0-7.6 mm above it."""
+    from nscli.scenario import load_dict
+
+    base = yaml.safe_load((SCEN / "panda_table_physical.yaml").read_text())
+    dmin = []
+    for meth in ("continuous", "discontinuous", "dls"):
+        doc = json.loads(json.dumps(base))
+        doc["tasks"][1]["trajectory"]["waypoints"][1]["t"] = 1.0
+        doc["sim"]["duration"] = 2.0
+        doc["projector"]["method"] = meth
+        m = metrics.compute(simulate(load_dict(doc, str(SCEN / "x.yaml"), SCEN)))
+        assert m["contact_steps"] == 0, meth
+        dmin.append(m["levels"]["table_avoidance"]["min_distance"])
+    text = " ".join((SCEN.parent / "docs" / "findings.md").read_text().split())
+    assert f"(min distance {min(dmin) * 1e3:.1f}-{max(dmin) * 1e3:.1f} mm;" in text
+
+
+def test_the_fast_descent_enters_the_band_too_fast_to_stop(tmp_path):
+    """docs/findings.md's speeds of the continuous run of panda_table_physical_fast: the TCP's
+    vertical speed (Pinocchio's frame Jacobian times the recorded q') where the distance
+    first drops below start, and where the plant first reports contact."""
+    import pinocchio as pin
+
+    from nscli.scenario import load_dict
+
+    doc = yaml.safe_load((SCEN / "panda_table_physical.yaml").read_text())
+    doc["tasks"][1]["trajectory"]["waypoints"][1]["t"] = 0.8  # the suite entry's set
+    doc["sim"]["duration"] = 1.8
+    sc = load_dict(doc, str(SCEN / "x.yaml"), SCEN)
+    s = simulate(sc).series
+    rm = sc.robot
+    data = rm.model.createData()
+    fid = rm.model.getFrameId("panda_hand_tcp")
+
+    def vz(k: int) -> float:
+        pin.computeJointJacobians(rm.model, data, rm.to_pin(s.q[k]))
+        pin.updateFramePlacements(rm.model, data)
+        return float((pin.getFrameJacobian(rm.model, data, fid, pin.LOCAL_WORLD_ALIGNED) @ s.v[k])[2])
+
+    enter = vz(int(np.argmax(s.distance[:, 0] < 0.05)))
+    hit = vz(int(np.argmax(s.contact_force[:, 0] > 0.0)))
+    text = " ".join((SCEN.parent / "docs" / "findings.md").read_text().split())
+    assert f"enters there at {-enter:.2f} m/s" in text and f"reaches the table at {-hit:.2f} m/s" in text
+    assert f"= {enter ** 2 / 0.1:.0f} m/s^2" in text
