@@ -118,6 +118,28 @@ def test_qp_path_matches_two_solvers_and_the_barrier(seed, solver):
     assert np.allclose(qp.u, free, rtol=tol, atol=tol * np.abs(free).max())
 
 
+@pytest.mark.parametrize("rho", [1e-9, 1e-3, 1e-1])
+@pytest.mark.parametrize("dims", [(3, 2), (1, 3, 2), (2, 1)])
+def test_closed_form_is_the_regularized_optimum_of_the_level_qps(rho, dims):
+    """Where no inequality binds, the closed-form cascade is the solution the level QPs
+    (DAQP, each level's residual + rho ||y||^2) give, at any qp_regularization: the step
+    from one path to the other when a barrier starts binding is no torque jump. (The
+    closed form was the rho -> 0 limit: at rho = 1e-2 on panda_table a 7.1 Nm jump at
+    the barrier's activation, at rho = 0.1 on panda_joint_limit 2.6 Nm / 216 violations.)"""
+    rng = np.random.default_rng(7 + len(dims))
+    n = 7
+    M, Minv, Js, Fs, rows = stack(rng, n, dims)
+    L = np.linalg.cholesky(M)
+    h = HQP(n, rho)
+    closed = h.solve(rows, Minv, None, None, L)
+    assert closed.qp_solves == 0
+    qp = h._qp_cascade(rows, Minv, None, None, L)
+    assert qp.qp_solves == len(dims)
+    tol = 1e-6  # DAQP on the level Hessians R^T R + rho I (as the other QP tests)
+    assert np.allclose(closed.u, qp.u, rtol=tol, atol=tol * np.abs(qp.u).max())
+    assert np.allclose(closed.levels, qp.levels, rtol=tol, atol=tol * np.abs(qp.u).max())
+
+
 def _states_from(sc_name: str, method: str, times, **over):
     from nscli.runner import simulate
 
@@ -152,7 +174,8 @@ def test_hqp_anchor_against_discontinuous_on_planar4_sim1(sim1_states):
     leaves the higher levels' coupling in it."""
     for t, q, v in sim1_states:
         st, evals, out_d = _solve_at("planar4_sim1", "discontinuous", t, q, v)
-        _, _, out_h = _solve_at("planar4_sim1", "hqp", t, q, v, **{"sim.torque_limits": False})
+        _, _, out_h = _solve_at("planar4_sim1", "hqp", t, q, v,  # rho -> 0: the exact lexicographic minimum
+                                **{"sim.torque_limits": False, "projector.qp_regularization": 1e-15})
         Minv = st.Linv.T @ st.Linv
         J1 = evals[0].J
         assert np.allclose(out_h.tau[0], out_d.tau[0], rtol=1e-9, atol=1e-9)
@@ -181,7 +204,7 @@ def test_hqp_equals_discontinuous_on_a_decoupled_stack():
     Js = [J @ L.T for J in Jt]
     Fs = [rng.normal(size=J.shape[0]) for J in Js]
     Minv = np.linalg.inv(M)
-    sol = HQP(n).solve([task_row(Minv, J, F) for J, F in zip(Js, Fs)], Minv, None, None, L)
+    sol = HQP(n, 1e-15).solve([task_row(Minv, J, F) for J, F in zip(Js, Fs)], Minv, None, None, L)
     proj = sum(J.T @ F for J, F in zip(Js, Fs))  # decoupled: every projector leaves J^T F as it is
     assert np.allclose(sol.u, proj, rtol=1e-10, atol=1e-10)
 
@@ -208,8 +231,15 @@ def test_single_task_is_the_minimum_norm_torque():
     rng = np.random.default_rng(4)
     n = 7
     M, Minv, Js, Fs, rows = stack(rng, n, (3,))
-    sol = HQP(n).solve(rows, Minv, None, None, np.linalg.cholesky(M))
+    sol = HQP(n, 1e-15).solve(rows, Minv, None, None, np.linalg.cholesky(M))  # rho -> 0
     assert np.allclose(sol.u, Js[0].T @ Fs[0], rtol=1e-9)
+    # at rho > 0 the level's regularized optimum (R R^T + rho I)^-1: the bias the docs state
+    R = Js[0] @ np.linalg.inv(np.linalg.cholesky(M)).T  # J~ = J L^-T
+    rho = 1e-3 * float(np.sum(R * R))
+    b = rows[0].b
+    ut = R.T @ np.linalg.solve(R @ R.T + rho * np.eye(3), b)
+    assert np.allclose(HQP(n, 1e-3).solve(rows, Minv, None, None, np.linalg.cholesky(M)).u,
+                       np.linalg.cholesky(M) @ ut, rtol=1e-9)
 
 
 @pytest.mark.parametrize("seed", range(4))

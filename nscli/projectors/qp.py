@@ -51,7 +51,10 @@ smallest change, in the dynamically consistent metric, of the higher levels' sol
 tends to the exact lexicographic minimum-norm solution as rho -> 0; the level torque is
 tau_k = u_k - u_{k-1}, so the higher levels' accelerations are unchanged by the lower
 levels up to the solver tolerance (tested). When the unconstrained cascade already
-satisfies every inequality and bound it is the solution, computed in closed form; the QPs
+satisfies every inequality and bound it is the solution, computed in closed form as the
+same regularized optimum (each level R^T (R R^T + rho I)^-1 of its residual), so that the
+step from the closed form to the QPs when a barrier starts binding is no jump (tested;
+as the rho -> 0 limit it was not: 7.1 Nm on panda_table at rho = 1e-2); the QPs
 are solved only otherwise, each in the null space of the higher levels' equalities (see
 :meth:`HQP._qp_cascade`), by DAQP (dual active set, exact at its optimum; the default) or
 proxsuite (``qp_solver: proxsuite``; measured less accurate on these problems).
@@ -221,11 +224,13 @@ class HQP:
         return self._qp_cascade(rows, Minv, lo, hi, L)
 
     def _cascade(self, rows: list[Row], L: np.ndarray) -> np.ndarray:
-        """The exact lexicographic minimum-norm solution (metric M^-1) with every inequality
-        ignored, level torques (r, n). In tilde coordinates (u = L u~, J~ = J L^-T) the task
-        row A u = b reads J~ u~ = b and the metric is the identity: each level adds the
-        smallest correction R^+ (b - J~ u~) within the null space P of the levels above,
-        R = J~ P (singular values of R below SING times the size |J~|_F of the level's own
+        """The lexicographic minimum-norm solution (metric M^-1) with every inequality
+        ignored, regularized as the level QPs are, level torques (r, n). In tilde
+        coordinates (u = L u~, J~ = J L^-T) the task row A u = b reads J~ u~ = b and the
+        metric is the identity: each level adds the correction
+        R^T (R R^T + rho I)^-1 (b - J~ u~) (rho = regularization x |J~|_F^2, the level
+        QP's unconstrained optimum in :meth:`_qp_cascade`; R^+ as rho -> 0) within the
+        null space P of the levels above, R = J~ P (singular values of R below SING times the size |J~|_F of the level's own
         rows cancelled: a level in the span of the levels above has no freedom left, and its
         round-off-sized R must not be inverted)."""
         n = self.n
@@ -239,12 +244,14 @@ class HQP:
             Jt = row.A @ L  # J M^-1 L = J L^-T
             R = Jt if k == 0 else Jt @ P
             res = row.b - Jt @ ut
-            cut = SING * float(np.sqrt(np.einsum("ij,ij->", Jt, Jt)))
-            if R.shape[0] == 1:  # one row: R^+ = R^T / |R|^2, no SVD
+            scale = float(np.einsum("ij,ij->", Jt, Jt))
+            cut = SING * float(np.sqrt(scale))
+            rho = self.rho * (scale if scale > 0.0 else 1.0)  # as the level QP's (_qp_cascade)
+            if R.shape[0] == 1:  # one row: R^T / (|R|^2 + rho), no SVD
                 s2 = float(R[0] @ R[0])
                 if s2 <= cut * cut:
                     continue
-                du = R[0] * (res[0] / s2)
+                du = R[0] * (res[0] / (s2 + rho))
                 if k != last:
                     P = P - np.outer(R[0], R[0]) / s2
             else:
@@ -253,7 +260,7 @@ class HQP:
                 if not keep.any():
                     continue
                 U, S, Vt = U[:, keep], S[keep], Vt[keep]
-                du = Vt.T @ ((U.T @ res) / S)
+                du = Vt.T @ ((U.T @ res) * (S / (S * S + rho)))
                 if k != last:
                     P = P - Vt.T @ Vt
             ut = ut + du
