@@ -203,6 +203,64 @@ runs:
         expect:
           torque_jump_max: {gt: 1.0}                     # [Nm] the defect the band removes
 
+  # the table physical (issue 14 item 6): the plant collides with it. Guarded by the
+  # avoidance, no method touches it (the plant measures no contact)
+  - scenario: panda_table_physical.yaml
+    expect:
+      contact_steps: {eq: 0}                             # the plant measured no contact
+      contact_force_max: {eq: 0.0}                       # [N]
+      levels.table_avoidance.min_distance: {gt: 0.02}    # [m] (0.021 hqp .. 0.044 dls)
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.19)
+      discontinuous:
+        expect:
+          torque_jump_max: {gt: 5.0}                     # [Nm] (47)
+      dls: {}
+      hqp: {}
+      weighted: {}
+  # the avoidance on the wrist only: the fingers press on the table (the TCP is commanded
+  # 35 mm into it) while the constraint's own distance stays positive; at rest the table
+  # holds the TCP impedance's force, K_z (z - z_d) = 50.1 N (statics; tests/test_physical.py)
+  - scenario: panda_table_physical.yaml
+    name: panda_table_physical_wrist_only
+    set: {tasks.table_avoidance.links: [panda_link7]}
+    methods:
+      continuous:
+        expect:
+          contact_steps: {gt: 2000}                      # from t = 2.64 s on (2358)
+          contact_impulse: {gt: 100.0}                   # [N s] ~50 N for 2.36 s (110.8)
+          contact_force_max: {gt: 500.0}                 # [N] the impact step (1199)
+          contact_penetration_max: {lt: 1.0e-4}          # [m] the contact solver's (1.7e-5)
+          levels.table_avoidance.penetration_max: {eq: 0.0}   # what the controller saw of it
+          levels.table_avoidance.min_distance: {gt: 0.05}     # [m] the wrist stays away (0.075)
+
+  # the same descent in 0.3 s instead of 3 s (peak TCP speed ~2 m/s): the repulsive potential
+  # of the projector methods (2000 N/m over the 30 mm band) does not absorb the arm's kinetic
+  # energy, the hand hits the table once (one step's impulse, several kN) and bounces off; the
+  # QP peers' barrier (z'' bounded, damped critically, full torque authority) stops it in time
+  - scenario: panda_table_physical.yaml
+    name: panda_table_physical_fast
+    set: {tasks.tcp.trajectory.waypoints.1.t: 0.8, sim.duration: 1.8}
+    methods:
+      continuous:
+        expect:
+          contact_impulse: {gt: 1.0}                     # [N s] (7.07)
+      discontinuous:
+        expect:
+          contact_impulse: {gt: 1.0}                     # [N s] (7.21)
+      dls:
+        expect:
+          contact_impulse: {gt: 1.0}                     # [N s] (5.17)
+      hqp:
+        expect:
+          contact_steps: {eq: 0}
+      weighted:
+        expect:
+          contact_steps: {eq: 0}
+
   # a bare URDF (mesh collision geometry, continuous joints) drawing a circle past a ball
   - scenario: arm4c_circle.yaml
     expect:
