@@ -120,6 +120,10 @@ class Formulation:
             raise ValueError(f"the reduced model's joints {list(model.names)[1:]} are not nscli's {controlled}")
         model.gravity.linear = np.asarray(spec["gravity"], dtype=float)
         self.n = model.nv
+        self.nq = model.nq
+        # nscli sends joint angles (one per velocity); Pinocchio's configuration of a
+        # continuous joint is (cos, sin): (index in q, index in the angles, nq) per joint
+        self.joints = [(int(j.idx_q), int(j.idx_v), int(j.nq)) for j in list(model.joints)[1:]]
         # the root type must be given: RobotWrapper(model, False) takes the first joint for a
         # floating base (na = nv - 6)
         self.robot = tsid.RobotWrapper(model, tsid.FIXED_BASE_SYSTEM, False)
@@ -156,7 +160,7 @@ class Formulation:
             task.setKp(np.asarray(t["kp"], dtype=float))
             task.setKd(np.asarray(t["kd"], dtype=float))
             self.form.addMotionTask(task, float(t["weight"]), 1, 0.0)
-            return ("posture", task, tsid.TrajectorySample(self.n, self.n))
+            return ("posture", task, tsid.TrajectorySample(self.nq, self.n))  # its reference is a configuration
         if kind == "bounds":
             task = tsid.TaskJointPosVelAccBounds(t["name"], self.robot, float(spec["dt"]), False)
             task.setPositionBounds(np.asarray(t["lower"], dtype=float), np.asarray(t["upper"], dtype=float))
@@ -169,6 +173,18 @@ class Formulation:
             self.bounded.append((task, np.flatnonzero((np.abs(lo) < BIG) | (np.abs(hi) < BIG))))
             return ("bounds", task, None)
         raise ValueError(f"unknown task kind {kind!r}")
+
+    def configuration(self, angles: np.ndarray) -> np.ndarray:
+        """Pinocchio's configuration of the joint angles (continuous joints as cos, sin)."""
+        if self.nq == self.n:
+            return angles.copy()
+        q = np.empty(self.nq)
+        for iq, iv, nq in self.joints:
+            if nq == 2:
+                q[iq], q[iq + 1] = np.cos(angles[iv]), np.sin(angles[iv])
+            else:
+                q[iq] = angles[iv]
+        return q
 
     def step(self, x: np.ndarray) -> np.ndarray:
         pin = self.pin
@@ -186,13 +202,13 @@ class Formulation:
                 sample.second_derivative(zeros6)  # nscli's compliances have no acceleration feedforward
                 task.setReference(sample)
                 k += SE3_REF
-            elif kind == "posture":
-                sample.value(x[k:k + n].copy())
+            elif kind == "posture":  # TSID's error is Pinocchio's difference: the short way round a continuous joint
+                sample.value(self.configuration(x[k:k + n]))
                 sample.derivative(x[k + n:k + 2 * n].copy())
                 sample.second_derivative(np.zeros(n))
                 task.setReference(sample)
                 k += 2 * n
-        data = self.form.computeProblemData(t, q.copy(), v.copy())
+        data = self.form.computeProblemData(t, self.configuration(q), v.copy())
         sol = self.solver.solve(data)
         out = self.out
         out[0] = float(sol.status)

@@ -105,13 +105,25 @@ def test_refuses_schedules_and_self_collision(name, path):
     assert exc.value.path == path
 
 
-def test_refuses_continuous_joints():
+def _arm4c_without_collision(**edit) -> dict:
     raw = yaml.safe_load((SCEN / "arm4c_circle.yaml").read_text())
     raw["tasks"] = [t for t in raw["tasks"] if t["kind"] != "collision"]
     raw["projector"]["method"] = "tsid"
+    for name, task in edit.items():
+        next(t for t in raw["tasks"] if t["name"] == name).update(task)
+    return raw
+
+
+def test_continuous_joints_load_but_not_with_joint_bounds():
+    """A robot with continuous joints runs under tsid (the worker translates the angles);
+    a joint_limit on it is refused, naming TSID's q.tail(na)."""
+    raw = _arm4c_without_collision()
+    assert load_dict(raw, "arm4c.yaml", base=SCEN).method == "tsid"
+    raw["tasks"].append({"name": "j2_stop", "kind": "joint_limit", "joint": "j2",
+                         "activation": {"start": 1.0, "full": 1.2}, "stiffness": 50, "damping": 5})
     with pytest.raises(ScenarioError) as exc:
         load_dict(raw, "arm4c.yaml", base=SCEN)
-    assert exc.value.path == "robot" and "continuous joints" in exc.value.message and "j1" in exc.value.message
+    assert exc.value.path == "tasks[2]" and "q.tail(na)" in exc.value.message and "j1" in exc.value.message
 
 
 def test_refuses_no_gravity_compensation_and_unknown_weights():
@@ -273,7 +285,56 @@ def test_one_step_panda_pose_and_posture_against_tsid_qp_and_weighted():
     assert rel(qdd_t - qdd_w) > 0.1  # not the same controller: measured 0.19
 
 
+@needs_tsid
+def test_one_step_continuous_joints_against_tsid_qp():
+    """arm4c (base yaw j1 and wrist roll j4 continuous), TCP position above a posture, one
+    step at q' = 0 with j1 at 3.0 rad and j4 at -3.0 rad against posture targets -3.0 and
+    3.0: TSID's posture error is the short way round (wrap(q - q_ref) = +-0.283 rad, not
+    the plain +-6.0), so its torque is the documented QP with the wrapped errors."""
+    target = [-3.0, 0.6, 0.9, 3.0]
+    raw = _arm4c_without_collision(posture={"target": target})
+    raw["sim"]["torque_limits"] = False
+    raw["projector"]["weight_ratio"] = 0.1
+    sc = load_dict(raw, "arm4c.yaml", base=SCEN)
+    n = sc.robot.nv
+    q = np.array([3.0, 0.5, 1.0, -3.0])
+    st, evals, out, ctl = _step(sc, q, np.zeros(n))
+    Minv = st.Linv.T @ st.Linv
+    qdd = Minv @ out.tau.sum(axis=0)
+    Js = _tsid_geometric_rows(sc, st)
+    wrap = lambda x: (np.asarray(x) + np.pi) % (2 * np.pi) - np.pi  # noqa: E731
+    e_post = np.asarray(q) - np.asarray(target)
+    e_post[[0, 3]] = wrap(e_post[[0, 3]])  # the continuous joints
+    errors = [evals[0].error, e_post]
+    a = [-inverse_inertia_diag(J, Minv) * task.K * e for task, e, J in zip(sc.tasks, errors, Js)]
+    pred = _tsid_qp(Js, a, [1.0, 0.1], n)
+    assert np.allclose(qdd, pred, rtol=0, atol=1e-7 * np.abs(pred).max())
+    plain = _tsid_qp(Js, [a[0], -inverse_inertia_diag(Js[1], Minv) * sc.tasks[1].K * (q - np.asarray(target))],
+                     [1.0, 0.1], n)
+    assert np.abs(plain - pred).max() > 0.1 * np.abs(pred).max()  # the long way round would differ
+
+
 # --- end to end ---------------------------------------------------------------------------
+
+
+@needs_tsid
+def test_arm4c_posture_instability_is_tsids_too():
+    """docs/findings.md "Exactness amplifies a lower level's gains": TSID itself, with its own
+    gain convention and regularization, oscillates on arm4c_circle (collision left out, 2 s)
+    as hqp and weighted do, from torque limit to torque limit, while the continuous
+    projector tracks the circle (measured: 200 Nm, 1480 violations, TCP error rms 0.069 m
+    against 0.0071 Nm, 0, 0.0012 m)."""
+    from nscli.metrics import compute
+    from nscli.runner import simulate
+
+    raw = _arm4c_without_collision()
+    raw["sim"]["duration"] = 2.0
+    m = compute(simulate(load_dict(raw, "arm4c.yaml", base=SCEN)))
+    raw["projector"]["method"] = "continuous"
+    c = compute(simulate(load_dict(raw, "arm4c.yaml", base=SCEN)))
+    assert m["torque_rate_violations"] > 1000 and m["torque_jump_max"] > 150.0
+    assert m["levels"]["tcp"]["error_rms"] > 20 * c["levels"]["tcp"]["error_rms"]
+    assert c["torque_rate_violations"] == 0 and c["torque_jump_max"] < 0.1
 
 
 @needs_tsid

@@ -62,7 +62,15 @@ examples stop.
 **Refused** (``validate`` and ``run``, naming the task): ``collision``,
 ``self_collision`` and ``manipulability`` tasks and any kind TSID has no counterpart of,
 a ``schedule``, ``controller.gravity_compensation: false`` (TSID's inverse dynamics
-always contains g), and robots with continuous joints (nq != nv: not translated yet).
+always contains g), and ``joint_limit`` on a robot with continuous joints (TSID 1.7.1's
+TaskJointPosVelAccBounds reads the joint positions as the last n entries of the
+configuration, ``q.tail(na)`` in computeAccLimits, which are not the angles where a
+continuous joint takes two entries, cos and sin).
+
+**Continuous joints** (nq != nv): the worker turns nscli's joint angles into Pinocchio's
+configuration (cos, sin) for TSID, and the posture references likewise; TSID's posture
+error is then Pinocchio's difference, the short way round, where nscli's ``joint`` task
+takes the plain angle difference: the two agree while |q - q_ref| < pi on those joints.
 """
 
 from __future__ import annotations
@@ -129,8 +137,13 @@ class Tsid(Method):
                                       "hqp or weighted instead"
         if sc.robot.nq != sc.robot.nv:
             cont = [j for j, c in zip(sc.robot.joint_names, sc.robot.continuous) if c]
-            return "robot", (f"method tsid does not translate continuous joints yet ({', '.join(cont)}: "
-                             "Pinocchio configuration of cos/sin); run it with hqp or weighted instead")
+            for i, t in enumerate(sc.tasks):
+                if t.kind == "joint_limit":
+                    return f"tasks[{i}]", (f"method tsid cannot bound joints of a robot with continuous joints "
+                                           f"({', '.join(cont)}): TSID 1.7.1's joint-bounds task reads the joint "
+                                           "positions as the configuration's last entries (q.tail(na)), which are "
+                                           "not the angles where a continuous joint takes two (cos, sin); run it "
+                                           "with hqp or weighted instead")
         if sc.schedule is not None:
             return "schedule", ("method tsid cannot express a schedule: nscli's events blend or switch tasks and "
                                 "levels during the run, which the TSID translation (a fixed set of weighted tasks) "
