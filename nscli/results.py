@@ -8,6 +8,7 @@ scenario, the deterministic ``metrics`` and the machine-dependent ``timing``.
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import io
 import json
 import platform
@@ -29,6 +30,13 @@ LIBRARIES = ("numpy", "pin", "pybullet", "example-robot-data", "python-fcl", "pa
 
 
 def library_versions() -> dict[str, str | None]:
+    """The versions of :data:`LIBRARIES` (looked up once per process: seven metadata reads
+    took ~6 ms of every run's writing in a sweep worker)."""
+    return dict(_library_versions())
+
+
+@functools.cache
+def _library_versions() -> dict[str, str | None]:
     out: dict[str, str | None] = {}
     for lib in LIBRARIES:
         try:
@@ -128,9 +136,21 @@ def summary(res: RunResult, git: bool = True) -> dict[str, Any]:
 
 def render_run(res: RunResult, git: bool = True) -> tuple[dict[str, Any], bytes]:
     """A run's two results in memory: the ``metrics.json`` document and the parquet bytes."""
+    return summary(res, git), parquet_bytes(timeseries_frame(res))
+
+
+def parquet_bytes(frame: pd.DataFrame) -> bytes:
+    """``frame.to_parquet(index=False)`` through pyarrow directly, without dictionary encoding:
+    the columns of a time series are floats that rarely repeat, for which the dictionary
+    pages pyarrow tries first cost most of the write and made the file larger (panda_table,
+    1 s: 20 -> 10 ms and 755 -> 670 kB; the same columns, dtypes and pandas metadata read
+    back, tested)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     buf = io.BytesIO()
-    timeseries_frame(res).to_parquet(buf, index=False)
-    return summary(res, git), buf.getvalue()
+    pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), buf, use_dictionary=False)
+    return buf.getvalue()
 
 
 def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes) -> tuple[Path, Path]:

@@ -100,3 +100,25 @@ def test_warm_up_loads_the_kernels_and_changes_no_number():
     assert got["cold"]["new"], "the check sees no kernel load at all"
     assert got["warm"]["new"] == [], got["warm"]["new"]
     assert got["warm"]["m"] == got["cold"]["m"]
+
+
+def test_parquet_bytes_read_back_as_pandas_writes_them():
+    """results.parquet_bytes (pyarrow without dictionary pages) holds what
+    DataFrame.to_parquet(index=False) holds: the same frame, dtypes, index and pandas
+    metadata, in a smaller file."""
+    import io
+
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    from nscli.results import parquet_bytes, timeseries_frame
+
+    res = simulate(load_scenario(SCEN / "panda_table.yaml", {"sim.duration": 0.2}))
+    frame = timeseries_frame(res)
+    ours, theirs = io.BytesIO(parquet_bytes(frame)), io.BytesIO()
+    frame.to_parquet(theirs, index=False)
+    a, b = pd.read_parquet(ours), pd.read_parquet(io.BytesIO(theirs.getvalue()))
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    pd.testing.assert_frame_equal(a, frame, check_exact=True)
+    assert pq.read_schema(ours).metadata[b"pandas"] == pq.read_schema(io.BytesIO(theirs.getvalue())).metadata[b"pandas"]
+    assert len(ours.getvalue()) < len(theirs.getvalue())
