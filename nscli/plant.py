@@ -6,8 +6,8 @@ link or joint damping, massless links without ``<inertial>`` (PyBullet would giv
 constraints. The one-step acceleration is tested against ``pin.aba``.
 
 Physical obstacles (``physical: true``, :mod:`nscli.world`) become static PyBullet bodies
-of the same shape at the same pose (moving ones are moved to their pose before every
-step); the robot is then loaded with its URDF collision geometry (no self collision:
+of the same shape at the same pose (moving ones are moved to their pose, with their
+velocity, before every step); the robot is then loaded with its URDF collision geometry (no self collision:
 PyBullet collides the links of one body only with ``URDF_USE_SELF_COLLISION``, which is
 not given) and :meth:`Plant.contacts` reads the contact solver's normal forces.
 """
@@ -165,12 +165,15 @@ class Plant:
                         if ob.follows_trajectory]
 
     def move_obstacles(self, t: float) -> None:
-        """Moving physical obstacles to their pose at t (kinematic: the contact solver sees them
-        at rest at that pose during the step, and pushes the robot out of them)."""
+        """Moving physical obstacles to their pose at t, with the velocity of their reference
+        there (kinematic bodies: the contact solver takes their velocity into the contact, so a
+        moving obstacle pushes the robot at its own speed instead of by position correction
+        alone, which let a sphere pushed at 0.45 m/s sink 5.2 mm into it)."""
         p = self.p
         for body, ob in self._moving:
-            R, pos, _ = ob.pose(t)
+            R, pos, vel = ob.pose(t)
             p.resetBasePositionAndOrientation(body, [float(x) for x in pos], _quat(R), physicsClientId=self.cid)
+            p.resetBaseVelocity(body, [float(x) for x in vel], [0.0, 0.0, 0.0], physicsClientId=self.cid)
 
     def contacts(self, force: np.ndarray, depth: np.ndarray) -> None:
         """Per physical obstacle, after a step: ``force`` the sum of the normal forces the

@@ -181,6 +181,17 @@ def test_a_moving_physical_obstacle_pushes_the_robot(tmp_path):
     m = metrics.compute(res)
     assert 0 < m["contact_steps"] < 900
     assert res.series.contact_force[-1, 0] == pytest.approx(20.0 * 0.15, rel=0.02)
+    # while pushed at the ball's constant speed (0.75-0.99 s): the spheres touch (the solver
+    # sees the ball's velocity, so it does not sink in), the pusher moves with the ball, and
+    # without acceleration the ball's force is the impedance's, K |q| + D |q'| (Newton)
+    s = res.series
+    push = (s.t >= 0.75) & (s.t < 0.99)
+    ball = np.array([sc.world[0].pose(float(t))[1][0] for t in s.t[push]])
+    gap = ball - q[push] - 2 * RADIUS
+    assert np.abs(gap).max() < 1e-4
+    np.testing.assert_allclose(s.v[push, 0], -0.45, atol=1e-3)
+    np.testing.assert_allclose(s.contact_force[push, 0], 20.0 * np.abs(q[push]) + 10.0 * np.abs(s.v[push, 0]),
+                               rtol=1e-3)
 
 
 # ----------------------------------------------------------------------------- (c) loading errors
