@@ -27,7 +27,8 @@ def fmt(v: Any) -> str:
     return str(v)
 
 KEYS = ["torque_jump_max", "torque_rate_max", "torque_rate_violations", "projected_torque_rate_max",
-        "feasibility_ratio_min", "tau_mu_power_max", "torque_saturation_steps"]
+        "feasibility_ratio_min", "tau_mu_power_max", "torque_saturation_steps",
+        "contact_steps", "contact_force_max", "contact_impulse", "contact_penetration_max"]  # physical obstacles only
 LEVEL_KEYS = ["priority_leak_max", "priority_leak_max_full", "priority_leak_force_max_full", "error_final",
               "error_rms", "settling_time", "activation_switches", "time_full", "z_min", "z_max", "min_distance"]
 TIMING_KEYS = ["step_time_us_median", "step_wall_us_median", "realtime_factor", "loop_time_s", "setup_time_s"]

@@ -15,6 +15,9 @@ HEADLINE = [
     ("projected_torque_rate_max", "Nm/s"),
     ("feasibility_ratio_min", ""),
     ("tau_mu_power_max", "W"),
+    ("contact_steps", ""),  # the plant's contacts: only in runs with physical obstacles
+    ("contact_force_max", "N"),
+    ("contact_impulse", "N s"),
 ]
 LEVEL_KEYS = [
     ("priority_leak_max", "m/s^2"),
