@@ -469,15 +469,12 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
         ref = rd.reference(node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
             Reference.constant(rd.vector(node, "position", path, 3))
         rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
-        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=_physical(rd, node, path, shp)))
+        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=_physical(rd, node, path)))
     return out
 
 
-#: mesh files PyBullet's createCollisionShape(GEOM_MESH) reads (its OBJ and STL loaders)
-PHYSICAL_MESH_SUFFIXES = (".obj", ".stl")
 
-
-def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
+def _physical(rd: Reader, node: dict, path: str) -> bool:
     """``physical`` of an obstacle (default false: virtual). Not filled into the resolved
     scenario when absent, so the resolved scenarios of virtual worlds stay as they were."""
     if "physical" not in node:
@@ -486,10 +483,6 @@ def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
     if not isinstance(v, bool):
         rd.fail(f"{path}.physical", f"must be true (the plant collides with it) or false (virtual, the default), "
                                     f"got {short(v)}")
-    if v and shp.kind == "mesh" and not str(shp.mesh).lower().endswith(PHYSICAL_MESH_SUFFIXES):
-        rd.fail(f"{path}.physical", f"a physical mesh must be an OBJ or STL file (PyBullet's collision mesh "
-                                    f"loaders), got {Path(str(shp.mesh)).name}; convert it, or leave the "
-                                    "obstacle virtual (physical: false)")
     return v
 
 
