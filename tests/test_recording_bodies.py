@@ -108,3 +108,19 @@ def test_recording_made_from_the_run_folder_shows_the_same(panda, tmp_path):
     assert {k for k in again if "/collision_bodies/" in k} == {k for k in ents if "/collision_bodies/" in k}
     np.testing.assert_array_equal(scalars(again["/continuous/contact_force/table"])[:, 0],
                                   ts["contact_force.table"].to_numpy())
+
+
+def test_self_collision_bodies_of_both_sides_are_recorded(tmp_path):
+    """baxter_hands: a self_collision constraint between the right hand/forearm and the left
+    ones; the bodies of both sides are recorded (and no other link's)."""
+    from nscli.scenario import load_scenario
+
+    r = invoke("run", SCEN / "baxter_hands.yaml", "--out", tmp_path, "--duration", 0.02, "--rerun")
+    assert r.exit_code == 0, r.output
+    ents = read_rrd(tmp_path / "baxter_hands" / "continuous" / "recording.rrd")
+    links = {k.split("/")[3] for k in ents if k.startswith("/continuous/collision_bodies/")}
+    assert links == {"right_hand_link", "right_lower_forearm", "left_hand_link", "left_lower_forearm"}
+    sc = load_scenario(SCEN / "baxter_hands.yaml")
+    want = {b.name for b in sc.robot.bodies if b.link in links}
+    got = {k.split("/")[4] for k in ents if k.startswith("/continuous/collision_bodies/")}
+    assert got == want
