@@ -6,8 +6,8 @@ link or joint damping, massless links without ``<inertial>`` (PyBullet would giv
 constraints. The one-step acceleration is tested against ``pin.aba``.
 
 Physical obstacles (``physical: true``, :mod:`nscli.world`) become static PyBullet bodies
-of the same shape at the same pose (moving ones are moved to their pose before every
-step); the robot is then loaded with its URDF collision geometry (no self collision:
+of the same shape at the same pose (moving ones are moved to their pose, with their
+velocity, before every step); the robot is then loaded with its URDF collision geometry (no self collision:
 PyBullet collides the links of one body only with ``URDF_USE_SELF_COLLISION``, which is
 not given) and :meth:`Plant.contacts` reads the contact solver's normal forces.
 """
@@ -165,12 +165,15 @@ class Plant:
                         if ob.follows_trajectory]
 
     def move_obstacles(self, t: float) -> None:
-        """Moving physical obstacles to their pose at t (kinematic: the contact solver sees them
-        at rest at that pose during the step, and pushes the robot out of them)."""
+        """Moving physical obstacles to their pose at t, with the velocity of their reference
+        there (kinematic bodies: the contact solver takes their velocity into the contact, so a
+        moving obstacle pushes the robot at its own speed instead of by position correction
+        alone, which let a sphere pushed at 0.45 m/s sink 5.2 mm into it)."""
         p = self.p
         for body, ob in self._moving:
-            R, pos, _ = ob.pose(t)
+            R, pos, vel = ob.pose(t)
             p.resetBasePositionAndOrientation(body, [float(x) for x in pos], _quat(R), physicsClientId=self.cid)
+            p.resetBaseVelocity(body, [float(x) for x in vel], [0.0, 0.0, 0.0], physicsClientId=self.cid)
 
     def contacts(self, force: np.ndarray, depth: np.ndarray) -> None:
         """Per physical obstacle, after a step: ``force`` the sum of the normal forces the
@@ -286,9 +289,9 @@ def _obstacle_body(p, cid: int, ob) -> int:
     """A static PyBullet body (mass 0) of the obstacle's shape at its pose at t = 0.
 
     Box, sphere (a capsule with p0 == p1), capsule (PyBullet's along z, placed and turned
-    onto the segment p0-p1), cylinder; a mesh as PyBullet's convex hull of the file's
-    vertices (GEOM_MESH of a body that is not a concave trimesh: the convex hull, as the
-    controller's distances take it)."""
+    onto the segment p0-p1), cylinder; a mesh as the convex hull of its vertices (GEOM_MESH
+    given the vertices of :func:`nscli.geometry.load_mesh_hull`: the hull the controller's
+    distances use, from any file they read)."""
     sh = ob.shape
     frame_pos, frame_quat = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]
     if sh.kind == "box":
@@ -304,8 +307,11 @@ def _obstacle_body(p, cid: int, ob) -> int:
             frame_quat = _quat(_z_onto((b - a) / length))
     elif sh.kind == "cylinder":
         kw = {"shapeType": p.GEOM_CYLINDER, "radius": float(sh.half[0]), "height": 2.0 * float(sh.half[2])}
-    elif sh.kind == "mesh":
-        kw = {"shapeType": p.GEOM_MESH, "fileName": str(sh.mesh), "meshScale": [1.0, 1.0, 1.0]}
+    elif sh.kind == "mesh":  # the hull's vertices, read as the distances read them (PyBullet's own STL
+        # loader reads binary STL only and crashed the process on an ASCII one)
+        from .geometry import load_mesh_hull
+
+        kw = {"shapeType": p.GEOM_MESH, "vertices": load_mesh_hull(str(sh.mesh))[0].tolist()}
     else:  # pragma: no cover - the scenario loader knows no other kinds
         raise ValueError(f"obstacle {ob.name}: no physical body for shape kind {sh.kind!r}")
     with _quiet_fd1():
