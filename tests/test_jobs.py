@@ -59,6 +59,24 @@ def test_forkserver_preload_runs_the_default_warm_up():
     assert out.stdout.split() == ["True", "True", "True"], out.stdout + out.stderr
 
 
+def test_pool_leaves_no_temporary_folder(tmp_path):
+    """The plant's stripped URDFs go to a temporary folder per process; pool workers end
+    with os._exit (no clean-up), so each used to leave its folder behind. The folder is now
+    the forkserver's (made in its warm-up, inherited by the workers), removed when it exits."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp), NSCLI_NO_PROGRESS="1")
+    cmd = [sys.executable, "-c", "from nscli.cli import main; main()", "sweep", str(ROOT / "scenarios" / "ur5_singularity.yaml"),
+           "--grid", "sim.duration=0.05,0.1", "--methods", "dls", "--workers", "2", "--no-figures",
+           "--out", str(tmp_path / "out")]
+    p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    deadline = time.monotonic() + 20  # the forkserver exits (and cleans up) after the driver
+    while list(tmp.glob("nscli-urdf-*")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not list(tmp.glob("nscli-urdf-*"))
+
+
 def _session(sid: int) -> list[int]:
     """Live processes of session ``sid`` (zombies excluded): the driver and all it started."""
     pids = []
