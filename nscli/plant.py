@@ -6,8 +6,8 @@ link or joint damping, massless links without ``<inertial>`` (PyBullet would giv
 constraints. The one-step acceleration is tested against ``pin.aba``.
 
 Physical obstacles (``physical: true``, :mod:`nscli.world`) become static PyBullet bodies
-of the same shape at the same pose (moving ones are moved to their pose before every
-step); the robot is then loaded with its URDF collision geometry (no self collision:
+of the same shape at the same pose (moving ones are moved to their pose and velocity
+before every step); the robot is then loaded with its URDF collision geometry (no self collision:
 PyBullet collides the links of one body only with ``URDF_USE_SELF_COLLISION``, which is
 not given) and :meth:`Plant.contacts` reads the contact solver's normal forces.
 """
@@ -165,12 +165,16 @@ class Plant:
                         if ob.follows_trajectory]
 
     def move_obstacles(self, t: float) -> None:
-        """Moving physical obstacles to their pose at t (kinematic: the contact solver sees them
-        at rest at that pose during the step, and pushes the robot out of them)."""
+        """Moving physical obstacles to their pose and velocity at t (kinematic bodies: mass 0,
+        so nothing pushes them back). The velocity matters: the contact solver works on the
+        relative velocity of the bodies, so an obstacle placed without it would look at rest,
+        sink into the robot and push it out only by penetration recovery over many steps
+        (at 2 m/s: 25 mm deep, a tenth of the impact force) instead of stopping at contact."""
         p = self.p
         for body, ob in self._moving:
-            R, pos, _ = ob.pose(t)
+            R, pos, vel = ob.pose(t)
             p.resetBasePositionAndOrientation(body, [float(x) for x in pos], _quat(R), physicsClientId=self.cid)
+            p.resetBaseVelocity(body, [float(x) for x in vel], [0.0, 0.0, 0.0], physicsClientId=self.cid)
 
     def contacts(self, force: np.ndarray, depth: np.ndarray) -> None:
         """Per physical obstacle, after a step: ``force`` the sum of the normal forces the

@@ -183,6 +183,29 @@ def test_a_moving_physical_obstacle_pushes_the_robot(tmp_path):
     assert res.series.contact_force[-1, 0] == pytest.approx(20.0 * 0.15, rel=0.02)
 
 
+def test_a_moving_physical_obstacle_hits_with_its_velocity(tmp_path):
+    """A physical sphere at V = 2 m/s hits the pusher (1 kg, at rest, a weak spring): PyBullet
+    makes no restitution, so the impact is plastic against a body of infinite mass, and the
+    pusher leaves with the ball's velocity at once (momentum m V = 2 N s in the impact step,
+    force m V / dt), the ball sinking into it by at most one step's travel V dt (a discrete
+    step finds the contact up to a step late; the solver's penetration recovery of that depth
+    adds up to ~10 % to the velocity). An obstacle that the plant saw at rest at each new pose
+    would sink in 25 mm and push the pusher out over tens of steps (0.16 m/s after one)."""
+    V, dt, m = 2.0, 0.001, 1.0
+    traj = {"kind": "linear", "waypoints": [{"t": 0.0, "value": [0.4, 0.0, 0.0]}, {"t": 1.0, "value": [0.4 - V, 0.0, 0.0]}]}
+    ob = {"name": "ball", "kind": "sphere", "radius": 0.05, "trajectory": traj, "physical": True}
+    sc = _load(tmp_path, _scenario(tmp_path, [ob], [_joint_pull(0.0, K=1.0, D=0.0)], duration=0.3))
+    res = simulate(sc)
+    s = res.series
+    k = int(np.argmax(s.contact_force[:, 0] > 0.0))  # the impact step (the gap of 0.3 m closes at t = 0.15 s)
+    assert k > 0 and s.t[k] == pytest.approx(0.15, abs=2e-3)
+    assert s.v[k + 1, 0] == pytest.approx(-V, rel=0.1)  # moving with the ball after the impact step
+    assert float(s.contact_force[k, 0]) * dt == pytest.approx(m * V, rel=0.1)  # its momentum in that step
+    mt = metrics.compute(res)
+    assert mt["contact_force_max"] == pytest.approx(m * V / dt, rel=0.1)
+    assert mt["contact_penetration_max"] < V * dt
+
+
 # ----------------------------------------------------------------------------- (c) loading errors
 
 
