@@ -290,9 +290,9 @@ def _obstacle_body(p, cid: int, ob) -> int:
     """A static PyBullet body (mass 0) of the obstacle's shape at its pose at t = 0.
 
     Box, sphere (a capsule with p0 == p1), capsule (PyBullet's along z, placed and turned
-    onto the segment p0-p1), cylinder; a mesh as PyBullet's convex hull of the file's
-    vertices (GEOM_MESH of a body that is not a concave trimesh: the convex hull, as the
-    controller's distances take it)."""
+    onto the segment p0-p1), cylinder; a mesh as the convex hull of the points of the hull
+    the controller's distances use (:func:`nscli.geometry.load_mesh_hull`: any format
+    assimp reads), given to PyBullet as vertices (GEOM_MESH without indices: a convex hull)."""
     sh = ob.shape
     frame_pos, frame_quat = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]
     if sh.kind == "box":
@@ -308,8 +308,12 @@ def _obstacle_body(p, cid: int, ob) -> int:
             frame_quat = _quat(_z_onto((b - a) / length))
     elif sh.kind == "cylinder":
         kw = {"shapeType": p.GEOM_CYLINDER, "radius": float(sh.half[0]), "height": 2.0 * float(sh.half[2])}
-    elif sh.kind == "mesh":
-        kw = {"shapeType": p.GEOM_MESH, "fileName": str(sh.mesh), "meshScale": [1.0, 1.0, 1.0]}
+    elif sh.kind == "mesh":  # the hull points coal/assimp read for the distances, not PyBullet's own
+        from .geometry import load_mesh_hull  # loaders (binary STL and OBJ only; an ASCII STL segfaults)
+
+        verts, _ = load_mesh_hull(str(sh.mesh))
+        kw = {"shapeType": p.GEOM_MESH, "vertices": [[float(x) for x in v] for v in verts],
+              "meshScale": [1.0, 1.0, 1.0]}
     else:  # pragma: no cover - the scenario loader knows no other kinds
         raise ValueError(f"obstacle {ob.name}: no physical body for shape kind {sh.kind!r}")
     with _quiet_fd1():

@@ -473,10 +473,6 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
     return out
 
 
-#: mesh files PyBullet's createCollisionShape(GEOM_MESH) reads (its OBJ and STL loaders)
-PHYSICAL_MESH_SUFFIXES = (".obj", ".stl")
-
-
 def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
     """``physical`` of an obstacle (default false: virtual). Not filled into the resolved
     scenario when absent, so the resolved scenarios of virtual worlds stay as they were."""
@@ -486,11 +482,7 @@ def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
     if not isinstance(v, bool):
         rd.fail(f"{path}.physical", f"must be true (the plant collides with it) or false (virtual, the default), "
                                     f"got {short(v)}")
-    if v and shp.kind == "mesh" and not str(shp.mesh).lower().endswith(PHYSICAL_MESH_SUFFIXES):
-        rd.fail(f"{path}.physical", f"a physical mesh must be an OBJ or STL file (PyBullet's collision mesh "
-                                    f"loaders), got {Path(str(shp.mesh)).name}; convert it, or leave the "
-                                    "obstacle virtual (physical: false)")
-    return v
+    return v  # a physical mesh: its body is the hull the distances read (nscli.plant), any format
 
 
 def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel) -> None:

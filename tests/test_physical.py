@@ -146,20 +146,38 @@ def test_b_two_physical_obstacles_are_reported_apart(tmp_path):
 # ----------------------------------------------------------------------------- shapes and motion
 
 
-@pytest.mark.parametrize("kind", ["sphere", "capsule", "cylinder", "mesh"])
+def _cube_file(folder, fmt: str) -> str:
+    """A cube of edge 0.1 centred at the origin as a mesh file: OBJ, ASCII STL or ASCII PLY."""
+    v = [(x, y, z) for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tris = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    if fmt == "obj":
+        text = "".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(
+            "f " + " ".join(str(i + 1) for i in q) + "\n" for q in quads)
+    elif fmt == "stl":
+        text = "solid cube\n" + "".join(
+            " facet normal 0 0 0\n  outer loop\n" + "".join("   vertex {} {} {}\n".format(*v[i]) for i in t)
+            + "  endloop\n endfacet\n" for t in tris) + "endsolid cube\n"
+    else:
+        text = (f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\n"
+                f"property float z\nelement face {len(tris)}\nproperty list uchar int vertex_indices\nend_header\n"
+                + "".join(f"{a} {b} {c}\n" for a, b, c in v) + "".join(f"3 {a} {b} {c}\n" for a, b, c in tris))
+    (folder / f"cube.{fmt}").write_text(text)
+    return f"cube.{fmt}"
+
+
+@pytest.mark.parametrize("kind", ["sphere", "capsule", "cylinder", "mesh.obj", "mesh.stl", "mesh.ply"])
 def test_every_obstacle_shape_stops_the_robot_at_its_surface(tmp_path, kind):
     """Sphere (radius 0.05), capsule and cylinder (axis along z, radius 0.05) and a mesh cube
-    (OBJ, edge 0.1) centred 0.05 m behind the face x = WALL: the sphere stops where
-    geometry says, WALL - RADIUS (the convex hull of a mesh: its face)."""
+    (OBJ, ASCII STL, PLY; edge 0.1) centred 0.05 m behind the face x = WALL: the sphere stops
+    where geometry says, WALL - RADIUS (the convex hull of a mesh: its face). An ASCII STL
+    given to PyBullet's own STL loader crashed the process (segmentation fault)."""
     extra: dict = {"radius": 0.05} if kind in ("sphere", "capsule", "cylinder") else {}
     if kind in ("capsule", "cylinder"):
         extra["length"] = 0.2
-    if kind == "mesh":
-        v = [(x, y, z) for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)]
-        faces = [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]
-        (tmp_path / "cube.obj").write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v)
-                                           + "".join("f " + " ".join(map(str, f)) + "\n" for f in faces))
-        extra["file"] = "cube.obj"
+    if kind.startswith("mesh"):
+        extra["file"] = _cube_file(tmp_path, kind.split(".")[1])
+        kind = "mesh"
     sc = _load(tmp_path, _scenario(tmp_path, [_wall(True, kind=kind, **extra)], [_joint_pull(WALL)], duration=1.5))
     q = simulate(sc).series.q[:, 0]
     assert _penetration(q).max() < 1e-3
@@ -224,18 +242,6 @@ def test_c_physical_must_be_a_boolean(tmp_path, value):
         assert "world[0].physical" in msg
     else:
         assert "world[0].physical" in msg and "true" in msg and "false" in msg
-
-
-def test_c_a_physical_mesh_must_be_obj_or_stl(tmp_path):
-    ply = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
-           "element face 4\nproperty list uchar int vertex_indices\nend_header\n"
-           "0 0 0\n0.1 0 0\n0 0.1 0\n0 0 0.1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n")
-    (tmp_path / "tet.ply").write_text(ply)
-    doc = _scenario(tmp_path, [_wall(True, kind="mesh", file="tet.ply")], [_joint_pull(0.1)])
-    msg = _error(tmp_path, doc)
-    assert "world[0].physical" in msg and "OBJ or STL" in msg and "tet.ply" in msg
-    doc["world"][0]["physical"] = False  # virtual: any mesh the distances read
-    _load(tmp_path, doc)
 
 
 def test_c_a_robot_without_collision_geometry_cannot_touch(tmp_path):
