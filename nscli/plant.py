@@ -230,6 +230,10 @@ def plant_urdf(urdf: Path, locked: dict[str, float], folder: Path, geometry: boo
     massless = frozenset(_links_without_inertial(root))
     if locked:
         _fix_locked(root, locked)
+    if geometry:  # the copy lives elsewhere: relative mesh paths would resolve against its folder
+        for _, el, found in _collision_meshes(root, urdf):
+            if found is not None:
+                el.set("filename", str(found))
     text = ET.tostring(root, encoding="unicode")
     if "package://" in text:
         share = erd_share_dir()
@@ -277,6 +281,71 @@ def urdf_collision_links(urdf: Path) -> list[str]:
     except (OSError, ET.ParseError):
         return []
     return [ln.get("name", "") for ln in root.iter("link") if ln.find("collision") is not None]
+
+
+#: mesh files PyBullet's URDF importer makes collision shapes of; of any other (or an ASCII
+#: STL, which its STL loader cannot read) it makes none and only prints a warning
+COLLISION_MESH_SUFFIXES = (".obj", ".stl", ".dae")
+
+
+def urdf_collision_mesh_problems(urdf: Path) -> list[str]:
+    """What keeps the plant from colliding a link of ``urdf`` as its ``<collision>`` says:
+    mesh files that cannot be found, or that PyBullet cannot read (one line each)."""
+    try:
+        root = ET.parse(urdf).getroot()
+    except (OSError, ET.ParseError):
+        return []
+    out = []
+    for link, el, found in _collision_meshes(root, urdf):
+        name = el.get("filename", "")
+        if found is None:
+            out.append(f"link {link}: mesh {name!r} not found")
+        elif found.suffix.lower() not in COLLISION_MESH_SUFFIXES:
+            out.append(f"link {link}: mesh {found.name} is not OBJ, STL or COLLADA (PyBullet reads no other)")
+        elif found.suffix.lower() == ".stl" and not _binary_stl(found):
+            out.append(f"link {link}: mesh {found.name} is an ASCII STL (PyBullet reads binary STL only)")
+    return out
+
+
+def _collision_meshes(root: ET.Element, urdf: Path):
+    """(link name, <mesh> element, the file it names or None) of every collision mesh: a
+    ``package://`` URI resolved as the robot model resolves it (against the example-robot-data
+    share, the URDF's folder and the folder above), a relative path against the URDF's folder."""
+    for link in root.iter("link"):
+        for col in link.findall("collision"):
+            for el in col.iter("mesh"):
+                yield link.get("name", ""), el, _mesh_file(el.get("filename", ""), urdf)
+
+
+def _mesh_file(uri: str, urdf: Path) -> Path | None:
+    if uri.startswith("package://"):
+        rest = uri[len("package://"):]
+        dirs = [urdf.parent, urdf.parent.parent]
+        try:
+            dirs.insert(0, erd_share_dir().parent)
+        except Exception:  # no example-robot-data installed: the URDF's own folders only
+            pass
+        cands = [d / rest for d in dirs]
+        if rest.startswith("example-robot-data/"):
+            try:
+                cands.insert(0, erd_share_dir() / rest.split("/", 1)[1])
+            except Exception:
+                pass
+    elif uri.startswith("file://"):
+        cands = [Path(uri[len("file://"):])]
+    else:
+        cands = [urdf.parent / uri]
+    return next((c.resolve() for c in cands if uri and c.is_file()), None)
+
+
+def _binary_stl(path: Path) -> bool:
+    """A binary STL is an 80-byte header, a triangle count n and n records of 50 bytes."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(84)
+        return len(head) == 84 and path.stat().st_size == 84 + 50 * int.from_bytes(head[80:84], "little")
+    except OSError:
+        return False
 
 
 def _quat(R) -> list[float]:

@@ -487,13 +487,22 @@ def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
 
 def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel) -> None:
     """A physical obstacle needs a robot the plant can collide: one with URDF collision geometry."""
-    from .plant import urdf_collision_links
+    from .plant import urdf_collision_links, urdf_collision_mesh_problems
 
     phys = [i for i, ob in enumerate(world) if ob.physical]
-    if phys and not urdf_collision_links(robot.spec.urdf):
-        rd.fail(f"world[{phys[0]}].physical", f"the URDF of robot {robot.name} ({Path(robot.spec.urdf).name}) has no "
+    if not phys:
+        return
+    urdf = Path(robot.spec.urdf)
+    if not urdf_collision_links(urdf):
+        rd.fail(f"world[{phys[0]}].physical", f"the URDF of robot {robot.name} ({urdf.name}) has no "
                                               "<collision> geometry, so the plant cannot touch the obstacle; give "
                                               "the robot collision elements or leave the obstacle virtual")
+    problems = urdf_collision_mesh_problems(urdf)
+    if problems:
+        more = f" (+{len(problems) - 3} more)" if len(problems) > 3 else ""
+        rd.fail(f"world[{phys[0]}].physical", f"the plant cannot load the collision geometry of robot {robot.name} "
+                                              f"({urdf.name}): {'; '.join(problems[:3])}{more}; give the links OBJ, "
+                                              "binary STL or COLLADA collision meshes, or leave the obstacle virtual")
 
 
 def _check_end_stops(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:

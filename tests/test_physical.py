@@ -255,6 +255,64 @@ def test_c_a_robot_without_collision_geometry_cannot_touch(tmp_path):
     assert "world[0].physical" in str(ei.value) and "<collision>" in str(ei.value)
 
 
+def _mesh_pusher(tmp_path, mesh: str) -> dict:
+    """The pusher with a collision mesh named ``mesh`` relative to its URDF, which lies in a
+    subfolder of the scenario's (as robots/arm4c.urdf and its meshes/ do)."""
+    (tmp_path / "robot" / "meshes").mkdir(parents=True, exist_ok=True)
+    (tmp_path / "robot" / "pusher.urdf").write_text(URDF.replace(f'<sphere radius="{RADIUS}"/>',
+                                                                f'<mesh filename="{mesh}"/>'))
+    doc = _scenario(tmp_path, [_wall(True)], [_joint_pull(WALL)], duration=1.5)
+    doc["robot"]["urdf"] = "robot/pusher.urdf"
+    return doc
+
+
+def test_a_robot_collision_mesh_relative_to_its_urdf_touches(tmp_path):
+    """A collision mesh given relative to the URDF (robots/arm4c.urdf's meshes/...): the plant
+    loads a copy of the URDF from another folder, which made PyBullet refuse it ("Cannot load
+    URDF file", an internal error). The pusher's mesh is a cube of edge 0.1: it stops with its
+    face on the wall's, at WALL - 0.05 (geometry)."""
+    doc = _mesh_pusher(tmp_path, "meshes/cube.obj")
+    _cube_file(tmp_path / "robot" / "meshes", "obj")
+    q = simulate(_load(tmp_path, doc)).series.q[:, 0]
+    assert q[-1] == pytest.approx(WALL - 0.05, abs=1e-3)
+
+
+def test_a_shipped_bare_urdf_robot_runs_with_a_physical_obstacle(tmp_path):
+    """arm4c (bare URDF, OBJ collision meshes in meshes/ beside it) with its ball physical:
+    the plant builds a collision shape for every link the URDF gives <collision>."""
+    from nscli.plant import Plant, urdf_collision_links
+    from nscli.world import physical
+
+    doc = yaml.safe_load((SCEN / "arm4c_circle.yaml").read_text())
+    doc["world"][0]["physical"] = True
+    from nscli.scenario import load_dict
+
+    sc = load_dict(doc, str(SCEN / "arm4c_circle.yaml"), SCEN)
+    with Plant(sc.robot, sc.sim.dt, sc.sim.gravity, sc.q0, obstacles=tuple(physical(sc.world))) as pl:
+        p = pl.p
+        names = {p.getJointInfo(pl.body, j, physicsClientId=pl.cid)[12].decode(): j
+                 for j in range(p.getNumJoints(pl.body, physicsClientId=pl.cid))}
+        links = urdf_collision_links(sc.robot.spec.urdf)
+        assert links
+        for ln in links:
+            assert p.getCollisionShapeData(pl.body, names.get(ln, -1), physicsClientId=pl.cid), ln
+
+
+@pytest.mark.parametrize("mesh, says", [
+    ("meshes/cube.stl", "ASCII STL"),       # PyBullet's STL loader: binary only (no shape, a warning)
+    ("meshes/cube.ply", "not OBJ, STL or COLLADA"),
+    ("meshes/none.obj", "'meshes/none.obj' not found"),
+])
+def test_c_a_robot_collision_mesh_the_plant_cannot_load_is_refused(tmp_path, mesh, says):
+    """PyBullet makes no collision shape of such a mesh and says so only on stderr: the link
+    would pass through the physical obstacle. Refused at load, naming the link and the file."""
+    doc = _mesh_pusher(tmp_path, mesh)
+    for fmt in ("stl", "ply"):
+        _cube_file(tmp_path / "robot" / "meshes", fmt)
+    msg = _error(tmp_path, doc)
+    assert "world[0].physical" in msg and "link tip" in msg and says in msg and "pusher.urdf" in msg
+
+
 def test_c_validate_refuses_it_in_one_paragraph(tmp_path):
     from click.testing import CliRunner
 
