@@ -161,8 +161,25 @@ class Plant:
             p.resetJointState(self.body, j, float(qj), 0.0, physicsClientId=cid)
         self.obstacles = list(obstacles)
         self.obstacle_bodies = [_obstacle_body(p, cid, ob) for ob in self.obstacles]
+        for link in self.rigid_links() if self.obstacles else ():  # they cannot move: no contact to measure
+            for ob in self.obstacle_bodies:
+                p.setCollisionFilterPair(self.body, ob, link, -1, 0, physicsClientId=cid)
         self._moving = [(b, ob) for b, ob in zip(self.obstacle_bodies, self.obstacles, strict=True)
                         if ob.follows_trajectory]
+
+    def rigid_links(self) -> list[int]:
+        """PyBullet's indices of the links rigidly fixed to the world: the base (-1) and those
+        joined to it by fixed joints (locked ones included). Their contacts with a static
+        obstacle carry no force (neither body can move), so the plant does not collide them
+        with the obstacles: a robot base standing on or in a physical table or floor would
+        otherwise report its overlap as a penetration every step (the UR5's base_link mesh
+        reaches 5 mm below its mounting plane z = 0)."""
+        p, out = self.p, [-1]
+        for j in range(p.getNumJoints(self.body, physicsClientId=self.cid)):  # parents come first
+            info = p.getJointInfo(self.body, j, physicsClientId=self.cid)
+            if info[2] == p.JOINT_FIXED and info[16] in out:
+                out.append(j)
+        return out
 
     def move_obstacles(self, t: float) -> None:
         """Moving physical obstacles to their pose and velocity at t (kinematic bodies: mass 0,

@@ -397,6 +397,33 @@ def test_the_robot_does_not_collide_with_itself(tmp_path):
             assert p.getContactPoints(bodyA=pl.body, bodyB=pl.body, physicsClientId=pl.cid) == ()
 
 
+def test_a_floor_under_the_robot_base_is_no_contact(tmp_path):
+    """A physical floor with its top at the UR5's mounting plane z = 0: the collision mesh of
+    base_link (fixed to the world) reaches 5 mm below it, but neither can move, so there is no
+    contact to measure; every link that can move is clear of the floor at q0 (PyBullet's own
+    closest points) and the TCP stays high: no contact steps, no penetration (it reported the
+    base's 5 mm overlap as a penetration in every step)."""
+    from nscli.plant import Plant
+    from nscli.scenario import load_dict
+
+    doc = yaml.safe_load((SCEN / "ur5_singularity.yaml").read_text())
+    doc["sim"]["duration"] = 0.2
+    doc["world"] = [{"name": "floor", "kind": "box", "size": [2.0, 2.0, 0.1], "position": [0.0, 0.0, -0.05],
+                     "physical": True}]
+    sc = load_dict(doc, str(SCEN / "ur5_singularity.yaml"), SCEN)
+    with Plant(sc.robot, sc.sim.dt, sc.sim.gravity, sc.q0, obstacles=tuple(sc.world)) as pl:
+        p, rigid = pl.p, pl.rigid_links()
+        names = {p.getJointInfo(pl.body, j, physicsClientId=pl.cid)[12].decode() for j in rigid if j >= 0}
+        assert "base_link" in names
+        for j in range(p.getNumJoints(pl.body, physicsClientId=pl.cid)):
+            if j not in rigid:
+                near = p.getClosestPoints(pl.body, pl.obstacle_bodies[0], 0.01, linkIndexA=j, physicsClientId=pl.cid)
+                assert not near, j
+    m = metrics.compute(simulate(sc))
+    assert m["obstacles"]["floor"] == {"contact_steps": 0, "contact_force_max": 0.0, "contact_impulse": 0.0,
+                                       "contact_penetration_max": 0.0}
+
+
 def test_collision_geometry_without_contact_changes_no_number(tmp_path):
     """Loaded with its collision geometry and a table it never touches (the avoidance keeps
     it 34 mm away), the robot moves bit for bit as the stripped one past a virtual table."""
