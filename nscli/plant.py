@@ -6,8 +6,8 @@ link or joint damping, massless links without ``<inertial>`` (PyBullet would giv
 constraints. The one-step acceleration is tested against ``pin.aba``.
 
 Physical obstacles (``physical: true``, :mod:`nscli.world`) become static PyBullet bodies
-of the same shape at the same pose (moving ones are moved to their pose and velocity
-before every step); the robot is then loaded with its URDF collision geometry (no self collision:
+of the same shape at the same pose (moving ones are moved to their pose, with their
+velocity, before every step); the robot is then loaded with its URDF collision geometry (no self collision:
 PyBullet collides the links of one body only with ``URDF_USE_SELF_COLLISION``, which is
 not given) and :meth:`Plant.contacts` reads the contact solver's normal forces.
 """
@@ -182,11 +182,10 @@ class Plant:
         return out
 
     def move_obstacles(self, t: float) -> None:
-        """Moving physical obstacles to their pose and velocity at t (kinematic bodies: mass 0,
-        so nothing pushes them back). The velocity matters: the contact solver works on the
-        relative velocity of the bodies, so an obstacle placed without it would look at rest,
-        sink into the robot and push it out only by penetration recovery over many steps
-        (at 2 m/s: 25 mm deep, a tenth of the impact force) instead of stopping at contact."""
+        """Moving physical obstacles to their pose at t, with the velocity of their reference
+        there (kinematic bodies: the contact solver takes their velocity into the contact, so a
+        moving obstacle pushes the robot at its own speed instead of by position correction
+        alone, which let a sphere pushed at 0.45 m/s sink 5.2 mm into it)."""
         p = self.p
         for body, ob in self._moving:
             R, pos, vel = ob.pose(t)
@@ -376,9 +375,9 @@ def _obstacle_body(p, cid: int, ob) -> int:
     """A static PyBullet body (mass 0) of the obstacle's shape at its pose at t = 0.
 
     Box, sphere (a capsule with p0 == p1), capsule (PyBullet's along z, placed and turned
-    onto the segment p0-p1), cylinder; a mesh as the convex hull of the points of the hull
-    the controller's distances use (:func:`nscli.geometry.load_mesh_hull`: any format
-    assimp reads), given to PyBullet as vertices (GEOM_MESH without indices: a convex hull)."""
+    onto the segment p0-p1), cylinder; a mesh as the convex hull of its vertices (GEOM_MESH
+    given the vertices of :func:`nscli.geometry.load_mesh_hull`: the hull the controller's
+    distances use, from any file they read)."""
     sh = ob.shape
     frame_pos, frame_quat = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]
     if sh.kind == "box":
@@ -394,12 +393,11 @@ def _obstacle_body(p, cid: int, ob) -> int:
             frame_quat = _quat(_z_onto((b - a) / length))
     elif sh.kind == "cylinder":
         kw = {"shapeType": p.GEOM_CYLINDER, "radius": float(sh.half[0]), "height": 2.0 * float(sh.half[2])}
-    elif sh.kind == "mesh":  # the hull points coal/assimp read for the distances, not PyBullet's own
-        from .geometry import load_mesh_hull  # loaders (binary STL and OBJ only; an ASCII STL segfaults)
+    elif sh.kind == "mesh":  # the hull's vertices, read as the distances read them (PyBullet's own STL
+        # loader reads binary STL only and crashed the process on an ASCII one)
+        from .geometry import load_mesh_hull
 
-        verts, _ = load_mesh_hull(str(sh.mesh))
-        kw = {"shapeType": p.GEOM_MESH, "vertices": [[float(x) for x in v] for v in verts],
-              "meshScale": [1.0, 1.0, 1.0]}
+        kw = {"shapeType": p.GEOM_MESH, "vertices": load_mesh_hull(str(sh.mesh))[0].tolist()}
     else:  # pragma: no cover - the scenario loader knows no other kinds
         raise ValueError(f"obstacle {ob.name}: no physical body for shape kind {sh.kind!r}")
     with _quiet_fd1():

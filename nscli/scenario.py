@@ -469,11 +469,12 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
         ref = rd.reference(node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
             Reference.constant(rd.vector(node, "position", path, 3))
         rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
-        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=_physical(rd, node, path, shp)))
+        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=_physical(rd, node, path)))
     return out
 
 
-def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
+
+def _physical(rd: Reader, node: dict, path: str) -> bool:
     """``physical`` of an obstacle (default false: virtual). Not filled into the resolved
     scenario when absent, so the resolved scenarios of virtual worlds stay as they were."""
     if "physical" not in node:
@@ -482,7 +483,7 @@ def _physical(rd: Reader, node: dict, path: str, shp) -> bool:
     if not isinstance(v, bool):
         rd.fail(f"{path}.physical", f"must be true (the plant collides with it) or false (virtual, the default), "
                                     f"got {short(v)}")
-    return v  # a physical mesh: its body is the hull the distances read (nscli.plant), any format
+    return v
 
 
 def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel) -> None:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from nscli.kernels import hierarchy as kh
 from nscli.projectors.hierarchy import ActivationRule
 
 
@@ -44,4 +43,6 @@ class Threshold(ActivationRule):
         return (sigma >= self.epsilon).astype(float)
 
     def kernel_rule(self):
+        from nscli.kernels import hierarchy as kh  # here, not at import: it imports numba (~0.3 s)
+
         return kh.DISCONTINUOUS, (self.epsilon,)  # the gate above, the direction rule of eq. (12)
