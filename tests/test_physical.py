@@ -146,34 +146,39 @@ def test_b_two_physical_obstacles_are_reported_apart(tmp_path):
 # ----------------------------------------------------------------------------- shapes and motion
 
 
-@pytest.mark.parametrize("kind", ["sphere", "capsule", "cylinder", "obj", "stl", "ply"])
+def _cube_file(folder, fmt: str) -> str:
+    """A cube of edge 0.1 centred at the origin as a mesh file: OBJ, ASCII STL or ASCII PLY."""
+    v = [(x, y, z) for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)]
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tris = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    if fmt == "obj":
+        text = "".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(
+            "f " + " ".join(str(i + 1) for i in q) + "\n" for q in quads)
+    elif fmt == "stl":
+        text = "solid cube\n" + "".join(
+            " facet normal 0 0 0\n  outer loop\n" + "".join("   vertex {} {} {}\n".format(*v[i]) for i in t)
+            + "  endloop\n endfacet\n" for t in tris) + "endsolid cube\n"
+    else:
+        text = (f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\n"
+                f"property float z\nelement face {len(tris)}\nproperty list uchar int vertex_indices\nend_header\n"
+                + "".join(f"{a} {b} {c}\n" for a, b, c in v) + "".join(f"3 {a} {b} {c}\n" for a, b, c in tris))
+    (folder / f"cube.{fmt}").write_text(text)
+    return f"cube.{fmt}"
+
+
+@pytest.mark.parametrize("kind", ["sphere", "capsule", "cylinder", "mesh.obj", "mesh.stl", "mesh.ply"])
 def test_every_obstacle_shape_stops_the_robot_at_its_surface(tmp_path, kind):
     """Sphere (radius 0.05), capsule and cylinder (axis along z, radius 0.05) and a mesh cube
     (OBJ, ASCII STL, PLY; edge 0.1) centred 0.05 m behind the face x = WALL: the sphere stops
-    where geometry says, WALL - RADIUS (the convex hull of a mesh: its face)."""
+    where geometry says, WALL - RADIUS (the convex hull of a mesh: its face). An ASCII STL
+    given to PyBullet's own STL loader crashed the process (segmentation fault)."""
     extra: dict = {"radius": 0.05} if kind in ("sphere", "capsule", "cylinder") else {}
     if kind in ("capsule", "cylinder"):
         extra["length"] = 0.2
-    v = [(x, y, z) for x in (-0.05, 0.05) for y in (-0.05, 0.05) for z in (-0.05, 0.05)]
-    quads = [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7), (1, 3, 7, 5), (2, 6, 8, 4)]
-    if kind == "obj":
-        (tmp_path / "cube.obj").write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v)
-                                           + "".join("f " + " ".join(map(str, f)) + "\n" for f in quads))
-        extra["file"] = "cube.obj"
-    if kind == "stl":
-        tris = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
-        body = "".join("facet normal 0 0 0\nouter loop\n" + "".join(f"vertex {' '.join(map(str, v[i - 1]))}\n"
-                                                                    for i in t) + "endloop\nendfacet\n" for t in tris)
-        (tmp_path / "cube.stl").write_text(f"solid cube\n{body}endsolid cube\n")
-        extra["file"] = "cube.stl"
-    if kind == "ply":
-        head = ("ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n"
-                "element face 6\nproperty list uchar int vertex_indices\nend_header\n")
-        (tmp_path / "cube.ply").write_text(head + "".join(f"{a} {b} {c}\n" for a, b, c in v)
-                                           + "".join("4 " + " ".join(str(i - 1) for i in f) + "\n" for f in quads))
-        extra["file"] = "cube.ply"
-    shape = "mesh" if kind in ("obj", "stl", "ply") else kind
-    sc = _load(tmp_path, _scenario(tmp_path, [_wall(True, kind=shape, **extra)], [_joint_pull(WALL)], duration=1.5))
+    if kind.startswith("mesh"):
+        extra["file"] = _cube_file(tmp_path, kind.split(".")[1])
+        kind = "mesh"
+    sc = _load(tmp_path, _scenario(tmp_path, [_wall(True, kind=kind, **extra)], [_joint_pull(WALL)], duration=1.5))
     q = simulate(sc).series.q[:, 0]
     assert _penetration(q).max() < 1e-3
     assert q[-1] == pytest.approx(WALL - RADIUS, abs=1e-3)
@@ -207,6 +212,29 @@ def test_a_moving_physical_obstacle_pushes_the_robot(tmp_path):
                                rtol=1e-3)
 
 
+def test_a_moving_physical_obstacle_hits_with_its_velocity(tmp_path):
+    """A physical sphere at V = 2 m/s hits the pusher (1 kg, at rest, a weak spring): PyBullet
+    makes no restitution, so the impact is plastic against a body of infinite mass, and the
+    pusher leaves with the ball's velocity at once (momentum m V = 2 N s in the impact step,
+    force m V / dt), the ball sinking into it by at most one step's travel V dt (a discrete
+    step finds the contact up to a step late; the solver's penetration recovery of that depth
+    adds up to ~10 % to the velocity). An obstacle that the plant saw at rest at each new pose
+    would sink in 25 mm and push the pusher out over tens of steps (0.16 m/s after one)."""
+    V, dt, m = 2.0, 0.001, 1.0
+    traj = {"kind": "linear", "waypoints": [{"t": 0.0, "value": [0.4, 0.0, 0.0]}, {"t": 1.0, "value": [0.4 - V, 0.0, 0.0]}]}
+    ob = {"name": "ball", "kind": "sphere", "radius": 0.05, "trajectory": traj, "physical": True}
+    sc = _load(tmp_path, _scenario(tmp_path, [ob], [_joint_pull(0.0, K=1.0, D=0.0)], duration=0.3))
+    res = simulate(sc)
+    s = res.series
+    k = int(np.argmax(s.contact_force[:, 0] > 0.0))  # the impact step (the gap of 0.3 m closes at t = 0.15 s)
+    assert k > 0 and s.t[k] == pytest.approx(0.15, abs=2e-3)
+    assert s.v[k + 1, 0] == pytest.approx(-V, rel=0.1)  # moving with the ball after the impact step
+    assert float(s.contact_force[k, 0]) * dt == pytest.approx(m * V, rel=0.1)  # its momentum in that step
+    mt = metrics.compute(res)
+    assert mt["contact_force_max"] == pytest.approx(m * V / dt, rel=0.1)
+    assert mt["contact_penetration_max"] < V * dt
+
+
 # ----------------------------------------------------------------------------- (c) loading errors
 
 
@@ -227,8 +255,6 @@ def test_c_physical_must_be_a_boolean(tmp_path, value):
         assert "world[0].physical" in msg and "true" in msg and "false" in msg
 
 
-
-
 def test_c_a_robot_without_collision_geometry_cannot_touch(tmp_path):
     doc = yaml.safe_load((SCEN / "slider_wall.yaml").read_text())
     doc["world"] = [{"name": "block", "kind": "box", "size": [0.1, 0.1, 0.1], "position": [1.0, 0, 0],
@@ -238,6 +264,64 @@ def test_c_a_robot_without_collision_geometry_cannot_touch(tmp_path):
     with pytest.raises(ScenarioError) as ei:
         load_scenario(f)
     assert "world[0].physical" in str(ei.value) and "<collision>" in str(ei.value)
+
+
+def _mesh_pusher(tmp_path, mesh: str) -> dict:
+    """The pusher with a collision mesh named ``mesh`` relative to its URDF, which lies in a
+    subfolder of the scenario's (as robots/arm4c.urdf and its meshes/ do)."""
+    (tmp_path / "robot" / "meshes").mkdir(parents=True, exist_ok=True)
+    (tmp_path / "robot" / "pusher.urdf").write_text(URDF.replace(f'<sphere radius="{RADIUS}"/>',
+                                                                f'<mesh filename="{mesh}"/>'))
+    doc = _scenario(tmp_path, [_wall(True)], [_joint_pull(WALL)], duration=1.5)
+    doc["robot"]["urdf"] = "robot/pusher.urdf"
+    return doc
+
+
+def test_a_robot_collision_mesh_relative_to_its_urdf_touches(tmp_path):
+    """A collision mesh given relative to the URDF (robots/arm4c.urdf's meshes/...): the plant
+    loads a copy of the URDF from another folder, which made PyBullet refuse it ("Cannot load
+    URDF file", an internal error). The pusher's mesh is a cube of edge 0.1: it stops with its
+    face on the wall's, at WALL - 0.05 (geometry)."""
+    doc = _mesh_pusher(tmp_path, "meshes/cube.obj")
+    _cube_file(tmp_path / "robot" / "meshes", "obj")
+    q = simulate(_load(tmp_path, doc)).series.q[:, 0]
+    assert q[-1] == pytest.approx(WALL - 0.05, abs=1e-3)
+
+
+def test_a_shipped_bare_urdf_robot_runs_with_a_physical_obstacle(tmp_path):
+    """arm4c (bare URDF, OBJ collision meshes in meshes/ beside it) with its ball physical:
+    the plant builds a collision shape for every link the URDF gives <collision>."""
+    from nscli.plant import Plant, urdf_collision_links
+    from nscli.world import physical
+
+    doc = yaml.safe_load((SCEN / "arm4c_circle.yaml").read_text())
+    doc["world"][0]["physical"] = True
+    from nscli.scenario import load_dict
+
+    sc = load_dict(doc, str(SCEN / "arm4c_circle.yaml"), SCEN)
+    with Plant(sc.robot, sc.sim.dt, sc.sim.gravity, sc.q0, obstacles=tuple(physical(sc.world))) as pl:
+        p = pl.p
+        names = {p.getJointInfo(pl.body, j, physicsClientId=pl.cid)[12].decode(): j
+                 for j in range(p.getNumJoints(pl.body, physicsClientId=pl.cid))}
+        links = urdf_collision_links(sc.robot.spec.urdf)
+        assert links
+        for ln in links:
+            assert p.getCollisionShapeData(pl.body, names.get(ln, -1), physicsClientId=pl.cid), ln
+
+
+@pytest.mark.parametrize("mesh, says", [
+    ("meshes/cube.stl", "ASCII STL"),       # PyBullet's STL loader: binary only (no shape, a warning)
+    ("meshes/cube.ply", "not OBJ, STL or COLLADA"),
+    ("meshes/none.obj", "'meshes/none.obj' not found"),
+])
+def test_c_a_robot_collision_mesh_the_plant_cannot_load_is_refused(tmp_path, mesh, says):
+    """PyBullet makes no collision shape of such a mesh and says so only on stderr: the link
+    would pass through the physical obstacle. Refused at load, naming the link and the file."""
+    doc = _mesh_pusher(tmp_path, mesh)
+    for fmt in ("stl", "ply"):
+        _cube_file(tmp_path / "robot" / "meshes", fmt)
+    msg = _error(tmp_path, doc)
+    assert "world[0].physical" in msg and "link tip" in msg and says in msg and "pusher.urdf" in msg
 
 
 def test_c_validate_refuses_it_in_one_paragraph(tmp_path):
@@ -322,6 +406,33 @@ def test_the_robot_does_not_collide_with_itself(tmp_path):
         for _ in range(3):
             pl.step(np.zeros(sc.robot.nv))
             assert p.getContactPoints(bodyA=pl.body, bodyB=pl.body, physicsClientId=pl.cid) == ()
+
+
+def test_a_floor_under_the_robot_base_is_no_contact(tmp_path):
+    """A physical floor with its top at the UR5's mounting plane z = 0: the collision mesh of
+    base_link (fixed to the world) reaches 5 mm below it, but neither can move, so there is no
+    contact to measure; every link that can move is clear of the floor at q0 (PyBullet's own
+    closest points) and the TCP stays high: no contact steps, no penetration (it reported the
+    base's 5 mm overlap as a penetration in every step)."""
+    from nscli.plant import Plant
+    from nscli.scenario import load_dict
+
+    doc = yaml.safe_load((SCEN / "ur5_singularity.yaml").read_text())
+    doc["sim"]["duration"] = 0.2
+    doc["world"] = [{"name": "floor", "kind": "box", "size": [2.0, 2.0, 0.1], "position": [0.0, 0.0, -0.05],
+                     "physical": True}]
+    sc = load_dict(doc, str(SCEN / "ur5_singularity.yaml"), SCEN)
+    with Plant(sc.robot, sc.sim.dt, sc.sim.gravity, sc.q0, obstacles=tuple(sc.world)) as pl:
+        p, rigid = pl.p, pl.rigid_links()
+        names = {p.getJointInfo(pl.body, j, physicsClientId=pl.cid)[12].decode() for j in rigid if j >= 0}
+        assert "base_link" in names
+        for j in range(p.getNumJoints(pl.body, physicsClientId=pl.cid)):
+            if j not in rigid:
+                near = p.getClosestPoints(pl.body, pl.obstacle_bodies[0], 0.01, linkIndexA=j, physicsClientId=pl.cid)
+                assert not near, j
+    m = metrics.compute(simulate(sc))
+    assert m["obstacles"]["floor"] == {"contact_steps": 0, "contact_force_max": 0.0, "contact_impulse": 0.0,
+                                       "contact_penetration_max": 0.0}
 
 
 def test_collision_geometry_without_contact_changes_no_number(tmp_path):
