@@ -6,9 +6,10 @@ length). World obstacles are boxes, spheres, capsules, cylinders and meshes.
 
 Distances are exact closed forms wherever both shapes are sphere/capsule/box and at
 least one is a sphere or capsule (segment-segment and segment-box closest points,
-minus the radii); every other pair (box-box, cylinders, meshes, a capsule axis inside a
-box) goes to python-fcl with signed distance (GJK/EPA: errors up to ~0.5 mm, see
-docs/dependencies). Every query returns the signed distance d, the nearest points
+minus the radii); a pair with a mesh (its convex hull) or a cylinder on either side goes
+to coal (GJK/EPA on the exact shapes, :func:`coal_distance`); the rest (box-box, a
+capsule axis inside a box) to python-fcl with signed distance. Every query returns the
+signed distance d, the nearest points
 p_a, p_b (world frame) and the unit normal n pointing from b to a, so that
 dd/dq = n^T (J_pa - J_pb).
 """
@@ -33,14 +34,16 @@ class Hit(NamedTuple):
 
 @dataclass(frozen=True)
 class Shape:
-    """A primitive in its own frame. kind: capsule (sphere: p0 == p1), box, cylinder, mesh."""
+    """A primitive in its own frame. kind: capsule (sphere: p0 == p1), box, cylinder, mesh
+    (the convex hull of a mesh file's vertices, scaled by ``scale``)."""
 
     kind: str
     radius: float = 0.0
     p0: tuple[float, float, float] = (0.0, 0.0, 0.0)
     p1: tuple[float, float, float] = (0.0, 0.0, 0.0)
     half: tuple[float, float, float] = (0.0, 0.0, 0.0)  # box half extents; cylinder (r, r, h/2)
-    mesh: str | None = None  # mesh file (obstacles only)
+    mesh: str | None = None  # mesh file (an obstacle, or a robot body with `geometry: convex`)
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)  # of the mesh's vertices
 
     @cached_property
     def bound(self) -> float:
@@ -48,7 +51,7 @@ class Shape:
         if self.kind == "capsule":
             return float(max(np.linalg.norm(self.p0), np.linalg.norm(self.p1)) + self.radius)
         if self.kind == "mesh":
-            return float("inf")
+            return float(np.linalg.norm(mesh_hull(self.mesh, self.scale)[0], axis=1).max())
         return float(np.linalg.norm(self.half))
 
     @cached_property
@@ -238,8 +241,8 @@ class FclObject:
                 geom = fcl.Capsule(shape.radius, L)
                 self.axis_R = _rotation_z_to(p1 - p0)
             self.offset = 0.5 * (p0 + p1)
-        elif shape.kind == "mesh":
-            geom = _convex_from_mesh(shape.mesh)
+        elif shape.kind == "mesh":  # pairs with a mesh go to coal (coal_distance), never here
+            geom = fcl.Sphere(shape.bound)
             self.offset = np.zeros(3)
             self.axis_R = np.eye(3)
         else:  # pragma: no cover - validated before
@@ -274,33 +277,102 @@ def _rotation_z_to(v: np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
-def _convex_from_mesh(path: str | None):
-    import fcl
-
-    if path is None:
-        raise ValueError("mesh obstacle without a file")
-    verts, faces = load_mesh_hull(path)
-    flat = np.hstack([np.full((len(faces), 1), 3), faces]).astype(np.int64).ravel()
-    return fcl.Convex(verts, len(faces), flat)
+def load_mesh_hull(path: str, scale=(1.0, 1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and triangles of the convex hull of a mesh file (through coal/assimp, qhull)."""
+    return mesh_hull(str(path), tuple(float(x) for x in scale))
 
 
-def load_mesh_hull(path: str) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices and triangles of the convex hull of a mesh file (through coal/assimp)."""
+@lru_cache(maxsize=128)
+def mesh_convex(path: str | None, scale: tuple[float, float, float]):
+    """coal's convex hull (qhull) of a mesh file's vertices (read by assimp), once per file."""
     import coal
 
-    loader = coal.MeshLoader()
-    bvh = loader.load(str(path), np.ones(3))
+    if path is None:
+        raise ValueError("mesh shape without a file")
+    bvh = coal.MeshLoader().load(str(path), np.array(scale, dtype=float))
     bvh.buildConvexHull(True, "Qt")
-    hull = bvh.convex
-    verts = np.array([hull.points(i) for i in range(hull.num_points)])
+    return bvh.convex
+
+
+@lru_cache(maxsize=128)
+def mesh_hull(path: str | None, scale: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (k, 3) and triangles (m, 3) of :func:`mesh_convex` (read-only arrays)."""
+    hull = mesh_convex(path, scale)
+    verts = np.array(hull.points(), dtype=float).reshape(-1, 3)
     tris = np.array([[hull.polygons(i)[j] for j in range(3)] for i in range(hull.num_polygons)])
+    verts.setflags(write=False)
+    tris.setflags(write=False)
     return verts, tris
+
+
+# --- coal: meshes (convex hulls) and cylinders ---------------------------------------------
+#
+# python-fcl 0.7's GJK on fcl.Convex was measured wrong by up to 76 mm (10 % of random
+# sphere positions around a 48-vertex cylinder hull off by more than 1e-6 m; brute-force
+# point-triangle distances as the reference, docs/findings.md); coal (the collision library
+# Pinocchio ships and loads the URDF geometry with) agrees with the reference to 1e-16 there.
+
+@lru_cache(maxsize=256)
+def coal_geometry(shape: Shape):
+    """(coal geometry, rotation, offset) of a shape: the geometry sits at R_s x + t_s in the
+    shape's frame (a capsule's axis along its segment)."""
+    import coal
+
+    R, t = np.eye(3), np.zeros(3)
+    if shape.kind == "mesh":
+        geom = mesh_convex(shape.mesh, shape.scale)
+    elif shape.kind == "box":
+        geom = coal.Box(*[2.0 * x for x in shape.half])
+    elif shape.kind == "cylinder":
+        geom = coal.Cylinder(shape.half[0], 2.0 * shape.half[2])
+    elif shape.kind == "capsule":
+        p0, p1 = shape.a0, shape.a1
+        L = float(np.linalg.norm(p1 - p0))
+        if L <= EPS:
+            geom = coal.Sphere(shape.radius)
+        else:
+            geom = coal.Capsule(shape.radius, L)
+            R = _rotation_z_to(p1 - p0)
+        t = 0.5 * (p0 + p1)
+    else:  # pragma: no cover - validated before
+        raise ValueError(shape.kind)
+    return geom, R, t
+
+
+@lru_cache(maxsize=1)
+def _coal_request():
+    import coal
+
+    req = coal.DistanceRequest()
+    req.enable_signed_distance = True
+    req.gjk_tolerance = 1e-10  # [m] GJK convergence (default 1e-6): witnesses exact enough for finite differences
+    return req
+
+
+def coal_distance(sa: Shape, Ra, ta, sb: Shape, Rb, tb) -> Hit:
+    """Signed distance of two posed shapes through coal: GJK (EPA in penetration) on the
+    exact shapes, nearest points p_a, p_b and coal's normal (from a to b; n = -normal)."""
+    import coal
+
+    ga, Rsa, tsa = coal_geometry(sa)
+    gb, Rsb, tsb = coal_geometry(sb)
+    res = coal.DistanceResult()
+    d = float(coal.distance(ga, coal.Transform3s(Ra @ Rsa, Ra @ tsa + ta),
+                            gb, coal.Transform3s(Rb @ Rsb, Rb @ tsb + tb), _coal_request(), res))
+    n = -np.array(res.normal, dtype=float)
+    nn = float(np.linalg.norm(n))
+    n = n / nn if nn > EPS else np.array([0.0, 0.0, 1.0])
+    return Hit(d, np.array(res.getNearestPoint1(), dtype=float), np.array(res.getNearestPoint2(), dtype=float), n)
 
 
 # --- the posed pair query ---------------------------------------------------------------
 
+_COAL = ("mesh", "cylinder")  # kinds whose pairs go to coal
+
 def pair_distance(sa: Shape, Ra, ta, fa: FclObject | None, sb: Shape, Rb, tb, fb: FclObject | None) -> Hit:
     """Signed distance between shape a at pose (Ra, ta) and shape b at (Rb, tb)."""
+    if sa.kind in _COAL or sb.kind in _COAL:
+        return coal_distance(sa, Ra, ta, sb, Rb, tb)
     if sa.kind == "capsule" and sb.kind == "capsule":
         return capsule_capsule(Ra @ sa.a0 + ta, Ra @ sa.a1 + ta, sa.radius, Rb @ sb.a0 + tb, Rb @ sb.a1 + tb, sb.radius)
     if sa.kind == "capsule" and sb.kind == "box":

@@ -275,6 +275,8 @@ class RobotModel:
         for j in spec.locked_joints:
             if j not in names:
                 raise ScenarioError(str(spec.file), f"locked_joints.{j}", f"not a joint of {spec.name}; {did_you_mean(j, names)}")
+        self._full = full
+        self._lock: tuple | None = None
         if spec.locked_joints:
             q_lock = pin.neutral(full)
             ids = []
@@ -286,6 +288,7 @@ class RobotModel:
                 else:
                     q_lock[jq.idx_q] = val
                 ids.append(jid)
+            self._lock = (ids, q_lock)
             if geom is not None:
                 self.model, (geom,) = pin.buildReducedModel(full, [geom], ids, q_lock)
             else:
@@ -320,6 +323,7 @@ class RobotModel:
         if spec.srdf is not None:
             self.disabled_pairs, self._posture = _read_srdf(spec, self.joint_names)
         self.bodies = _bodies(self, geom)
+        self._convex: list[Body] | None = None
         if spec.default_posture is not None and len(spec.default_posture) != self.nv:
             raise ScenarioError(str(spec.file), "default_posture", f"has {len(spec.default_posture)} values; {spec.name} has {self.nv} controlled joints {self.joint_names}")
 
@@ -354,6 +358,14 @@ class RobotModel:
         if self.nq == self.nv:
             return qp
         return np.array([np.arctan2(qp[i + 1], qp[i]) if c else qp[i] for i, c in zip(self._iq, self.continuous)])
+
+    def convex_bodies(self) -> list[Body]:
+        """The URDF's collision geometry as it is (a constraint's ``geometry: convex``): a mesh
+        as the convex hull of its vertices, spheres, boxes, cylinders and capsules as
+        themselves; loaded on first use (whatever the description's own bodies are)."""
+        if self._convex is None:
+            self._convex = _convex_bodies(self)
+        return self._convex
 
     def frame_id(self, name: str) -> int:
         return self.frames[name]
@@ -430,6 +442,56 @@ class Body:
 
     def __repr__(self) -> str:
         return f"Body({self.name!r} on {self.link!r}: {self.shape.kind})"
+
+
+def _collision_geometry(rm: RobotModel):
+    """Pinocchio's collision GeometryModel of the URDF, reduced like the model (locked joints)."""
+    import pinocchio as pin
+
+    spec = rm.spec
+    err: list[str] = []
+    dirs = [str(_package_root()), str(spec.urdf.parent), str(spec.urdf.parent.parent)]
+    try:
+        with captured_stderr(err):
+            geom = pin.buildGeomFromUrdf(rm._full, str(spec.urdf), pin.COLLISION, package_dirs=dirs)
+    except Exception as exc:
+        raise RobotError(f"{spec.urdf.name}: Pinocchio cannot load the collision geometry: {short(str(exc), 200)}") from exc
+    if rm._lock is not None:
+        ids, q_lock = rm._lock
+        _, (geom,) = pin.buildReducedModel(rm._full, [geom], ids, q_lock)
+    return geom
+
+
+def _convex_bodies(rm: RobotModel) -> list[Body]:
+    import coal
+
+    from . import geometry as g
+
+    m = rm.model
+    out: list[Body] = []
+    for go in _collision_geometry(rm).geometryObjects:
+        gm = go.geometry
+        link = m.frames[go.parentFrame].name
+        if isinstance(gm, coal.Sphere):
+            shape = g.sphere(gm.radius)
+        elif isinstance(gm, coal.Capsule):
+            shape = g.capsule(gm.radius, (0, 0, -gm.halfLength), (0, 0, gm.halfLength))
+        elif isinstance(gm, coal.Cylinder):
+            shape = g.Shape("cylinder", half=(float(gm.radius), float(gm.radius), float(gm.halfLength)))
+        elif isinstance(gm, coal.Box):
+            shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
+        elif go.meshPath and hasattr(gm, "vertices") and gm.num_vertices > 0:
+            shape = g.Shape("mesh", mesh=str(go.meshPath), scale=tuple(float(x) for x in go.meshScale))
+            try:
+                if len(g.mesh_hull(shape.mesh, shape.scale)[0]) < 4:
+                    raise ValueError("fewer than 4 hull points")
+            except Exception as exc:
+                raise RobotError(f"{rm.spec.urdf.name}: the collision mesh of {link!r} ({Path(str(go.meshPath)).name}) "
+                                 f"has no convex hull: {short(str(exc), 200)}") from exc
+        else:
+            continue
+        out.append(Body(go.name, link, go.parentJoint, go.placement, shape))
+    return out
 
 
 def _bodies(rm: RobotModel, geom) -> list[Body]:

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..errors import did_you_mean
+from ..errors import NscliError, did_you_mean
 from ..geometry import Blend, FclObject, blend, capsule_box_features, capsules_box_batch, pair_blend, pair_distance
 from ..kernels import distance as kd
 from ..robot import Body
@@ -70,7 +70,7 @@ class _DistanceConstraint(UnilateralConstraint):
     Pairs whose bounding spheres are farther than d_min + 20 kappa are skipped.
     """
 
-    keys = frozenset({"links", "activation", "smoothing", "witness_band"})
+    keys = frozenset({"links", "activation", "smoothing", "witness_band", "geometry"})
     unit, force_unit = "m", "N"
     reports_distance = True
     default_direction = "decreasing"
@@ -85,7 +85,8 @@ class _DistanceConstraint(UnilateralConstraint):
     @classmethod
     def common(cls, node: dict, ctx: Context) -> tuple:
         """(activation, K, D, (smoothing, witness_band), bodies on ``links``) of a distance
-        constraint node; a reversed band (full >= start) is refused."""
+        constraint node; a reversed band (full >= start) is refused. ``geometry`` (read by
+        :func:`bodies_on`) picks the robot's bodies: ``primitives`` or ``convex``."""
         activation, K, D = cls.spring(node, ctx)
         if not activation.full < activation.start:
             ctx.rd.fail(f"{ctx.path}.activation",
@@ -369,19 +370,36 @@ class SelfCollision(_DistanceConstraint):
         return pair_distance(a.shape, Ra, ta, data.fcl[id(a)], b.shape, Rb, tb, data.fcl[id(b)])
 
 
+GEOMETRIES = ("primitives", "convex")
+
+
 def bodies_on(node: dict, key: str, ctx: Context) -> list[Body]:
-    """The collision bodies on the links listed under ``key`` (each must carry one)."""
+    """The collision bodies on the links listed under ``key`` (each must carry one): with
+    ``geometry: primitives`` (default) the robot's bodies (spheres, capsules, boxes: written
+    in its description or fitted to its URDF meshes), with ``geometry: convex`` the URDF's
+    collision geometry as it is, meshes as their convex hulls (:meth:`RobotModel.convex_bodies`)."""
     rd, path, robot = ctx.rd, ctx.path, ctx.robot
+    geometry = rd.choice(node, "geometry", path, GEOMETRIES, "primitives")
     links = rd.get(node, key, path)
-    with_bodies = sorted({b.link for b in robot.bodies})
+    if geometry == "convex":
+        try:
+            pool = robot.convex_bodies()
+        except NscliError as exc:
+            rd.fail(f"{path}.geometry", f"`convex` needs the URDF's collision geometry: {exc}")
+        what = "URDF collision geometry"
+    else:
+        pool = robot.bodies
+        what = "collision body"
+    with_bodies = sorted({b.link for b in pool})
     if not isinstance(links, list) or not links:
-        rd.fail(f"{path}.{key}", f"must be a non-empty list of links; links with collision bodies: {with_bodies or ['<none>']}")
+        rd.fail(f"{path}.{key}", f"must be a non-empty list of links; links with a {what}: {with_bodies or ['<none>']}")
     out = []
     for j, ln in enumerate(links):
-        bs = [b for b in robot.bodies if b.link == ln]
+        bs = [b for b in pool if b.link == ln]
         if not bs:
-            rd.fail(f"{path}.{key}[{j}]", f"{ln!r} has no collision body in {robot.name}; "
-                                          f"{did_you_mean(str(ln), with_bodies or ['<none>'])}")
+            rd.fail(f"{path}.{key}[{j}]", f"{ln!r} has no {what} in {robot.name}"
+                    + (" (`geometry: convex` uses the URDF's <collision> elements)" if geometry == "convex" else "")
+                    + f"; {did_you_mean(str(ln), with_bodies or ['<none>'])}")
         out += bs
     return out
 

@@ -1,0 +1,230 @@
+"""Exact robot collision bodies (`geometry: convex`, issue 14 item 2): a link's URDF
+collision mesh as the convex hull of its vertices, distances through coal.
+
+- the distance of a hull to a sphere equals the brute-force point-triangle distance of
+  the sphere's centre to the hull's triangles (scipy's qhull, an independent hull) minus
+  the radius; to a box, the distance of two convex point sets solved as a QP (scipy);
+- the distance Jacobian n^T (J_pa - J_pb) equals central differences of the distance
+  along random joint directions where the one-sided differences agree (away from the
+  switches of the witness feature), for a collision (obstacle: sphere, box) and a
+  self-collision constraint (both sides robot bodies);
+- the witness switches are real: rolling a hull (a 24-sided prism) about its axis with
+  its end cap parallel to a wall face, the distance stays constant and so does the
+  fitted capsule's Jacobian, while the hull's jumps (its witness wanders over the cap);
+- bad keys and links without URDF geometry are refused with the key path.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from nscli import geometry as g
+from nscli.cli import main
+from nscli.scenario import load_scenario
+from nscli.state import State
+
+ROOT = Path(__file__).resolve().parent.parent
+MESH = ROOT / "robots" / "meshes" / "arm4c_link3.obj"
+I3 = np.eye(3)
+
+
+def _pt_tri(p, a, b, c):
+    """Distance of point p to triangle abc (Ericson, RTCD 5.1.5), written out here."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = ab @ ap, ac @ ap
+    if d1 <= 0 and d2 <= 0:
+        return np.linalg.norm(p - a)
+    bp = p - b
+    d3, d4 = ab @ bp, ac @ bp
+    if d3 >= 0 and d4 <= d3:
+        return np.linalg.norm(p - b)
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        return np.linalg.norm(p - (a + d1 / (d1 - d3) * ab))
+    cp = p - c
+    d5, d6 = ab @ cp, ac @ cp
+    if d6 >= 0 and d5 <= d6:
+        return np.linalg.norm(p - c)
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        return np.linalg.norm(p - (a + d2 / (d2 - d6) * ac))
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and d4 - d3 >= 0 and d5 - d6 >= 0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return np.linalg.norm(p - (b + w * (c - b)))
+    den = 1.0 / (va + vb + vc)
+    return np.linalg.norm(p - (a + ab * vb * den + ac * vc * den))
+
+
+def _verts():
+    """The mesh's vertices read from the OBJ text (not through the code under test)."""
+    return np.array([[float(x) for x in ln.split()[1:4]] for ln in MESH.read_text().splitlines() if ln.startswith("v ")])
+
+
+def test_hull_sphere_distance_brute_force():
+    from scipy.spatial import ConvexHull
+
+    V = _verts()
+    H = ConvexHull(V)
+    hull = g.Shape("mesh", mesh=str(MESH))
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(150):
+        c = rng.normal(size=3) * np.array([0.06, 0.06, 0.2])
+        if np.all(H.equations[:, :3] @ c + H.equations[:, 3] <= 0):
+            continue  # centre inside the hull
+        r = 0.02
+        exact = min(_pt_tri(c, *V[s]) for s in H.simplices) - r
+        R = g._rotation_z_to(rng.normal(size=3))  # a posed hull: the sphere in its frame is c
+        t = rng.normal(size=3)
+        hit = g.pair_distance(hull, R, t, None, g.sphere(r), I3, R @ c + t, None)
+        assert hit.d == pytest.approx(exact, abs=1e-8)  # GJK's tolerance (python-fcl 0.7: off by up to 76 mm)
+        if exact > 1e-6:  # the witnesses realise the distance, n points from b to a
+            assert np.linalg.norm(hit.pa - hit.pb) == pytest.approx(exact, abs=1e-8)
+            assert hit.n @ (R @ c + t - hit.pa) < 0
+        checked += 1
+    assert checked > 100
+
+
+def test_hull_box_distance_qp():
+    from scipy.optimize import minimize
+    from scipy.spatial import ConvexHull
+
+    V = _verts()
+    hull = g.Shape("mesh", mesh=str(MESH))
+    half = np.array([0.05, 0.2, 0.1])
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    rng = np.random.default_rng(5)
+    for _ in range(12):
+        R = g._rotation_z_to(rng.normal(size=3))
+        t = rng.normal(size=3) * 0.1 + np.array([0.0, 0.0, 0.0])
+        tb = t + g._rotation_z_to(rng.normal(size=3)) @ np.array([0.0, 0.0, 0.35])
+        A = V @ R.T + t
+        B = corners + tb
+
+        def f(x):
+            return float(np.sum((x[:len(A)] @ A - x[len(A):] @ B) ** 2))
+
+        n = len(A) + len(B)
+        cons = [{"type": "eq", "fun": lambda x: np.sum(x[:len(A)]) - 1.0},
+                {"type": "eq", "fun": lambda x: np.sum(x[len(A):]) - 1.0}]
+        x0 = np.r_[np.full(len(A), 1.0 / len(A)), np.full(len(B), 1.0 / len(B))]
+        res = minimize(f, x0, method="SLSQP", bounds=[(0, 1)] * n, constraints=cons,
+                       options={"ftol": 1e-16, "maxiter": 500})
+        exact = np.sqrt(res.fun)
+        if exact < 0.01:
+            continue
+        hit = g.pair_distance(hull, R, t, None, g.box(2 * half), I3, tb, None)
+        assert hit.d == pytest.approx(exact, abs=2e-6)  # SLSQP's own accuracy
+        # the witnesses lie on the two bodies and realise the distance
+        assert np.linalg.norm(hit.pa - hit.pb) == pytest.approx(hit.d, abs=1e-9)
+        assert np.all(np.abs(hit.pb - tb) <= half + 1e-9)
+        Hq = ConvexHull(A)
+        assert np.max(Hq.equations[:, :3] @ hit.pa + Hq.equations[:, 3]) <= 1e-8  # assimp reads float32
+
+
+def _scenario(tmp_path, geometry, obstacle):
+    raw = yaml.safe_load((ROOT / "scenarios" / "arm4c_circle.yaml").read_text())
+    raw["robot"]["urdf"] = str(ROOT / "robots" / "arm4c.urdf")
+    raw["world"] = [{"name": "ball", "kind": "sphere", "radius": 0.05, "position": [0.45, 0.22, 0.80]},
+                    {"name": "wall", "kind": "box", "size": [0.05, 1.0, 1.0], "position": [0.80, 0.0, 0.6]}]
+    raw["tasks"][0].update(geometry=geometry, obstacles=[obstacle])
+    raw["tasks"].insert(1, {"name": "self", "kind": "self_collision", "links": ["link4"], "other": ["link1"],
+                            "geometry": geometry, "activation": {"start": 0.08, "full": 0.03},
+                            "stiffness": 100, "damping": 1})
+    p = tmp_path / "s.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    return load_scenario(p)
+
+
+@pytest.mark.parametrize("obstacle", ["ball", "wall"])
+def test_convex_jacobian_finite_differences(tmp_path, obstacle):
+    sc = _scenario(tmp_path, "convex", obstacle)
+    assert {b.shape.kind for b in sc.tasks[0].bodies} == {"mesh"}
+    st = State(sc.robot, np.array(sc.sim.gravity))
+    rng = np.random.default_rng(6)
+    for task in sc.tasks[:2]:
+        checked = 0
+        for _ in range(16):
+            q = sc.q0 + rng.normal(size=sc.robot.nv) * 0.6
+            u = rng.normal(size=sc.robot.nv)
+            u /= np.linalg.norm(u)
+
+            def z(x):
+                st.update(0.0, x, np.zeros_like(x))
+                ev = task.evaluate(st)
+                return ev.z, ev.J[0]
+
+            h = 1e-5
+            z0, J = z(q)
+            zp, _ = z(q + h * u)
+            zm, _ = z(q - h * u)
+            if abs((zp - z0) - (z0 - zm)) > 1e-3 * h:  # a witness feature switch within h
+                continue
+            assert J @ u == pytest.approx((zp - zm) / (2 * h), abs=1e-6)
+            checked += 1
+        assert checked >= 10, task.name
+
+
+def _roll_jacobians(tmp_path, geometry):
+    """J_d along a roll of link4 (the continuous wrist joint j4) next to the wall."""
+    sc = _scenario(tmp_path, geometry, "wall")
+    task = sc.tasks[0]
+    st = State(sc.robot, np.array(sc.sim.gravity))
+    q = np.array([0.0, 0.0, 1.5707963, 0.0])  # link3 and link4 horizontal, toward the wall
+    out = []
+    for a in np.linspace(0.0, 0.6, 301):
+        q[3] = a
+        st.update(0.0, q, np.zeros(4))
+        ev = task.evaluate(st)
+        out.append((ev.distance, ev.J[0].copy()))
+    return out
+
+
+def test_witness_switch_jumps_for_hulls_not_capsules(tmp_path):
+    """link4 points at the wall, its end cap parallel to the face: rolling it about its axis
+    leaves every distance unchanged. The capsule's Jacobian stays constant; the hull's
+    witness point wanders over the flat cap (face-face contact: every cap point is a
+    witness, coal returns one) and the Jacobian jumps though nothing moved closer."""
+    conv = _roll_jacobians(tmp_path, "convex")
+    caps = _roll_jacobians(tmp_path, "primitives")
+    for run in (conv, caps):
+        d = np.array([x[0] for x in run])
+        assert np.ptp(d) < 1e-8
+    steps = lambda run: np.array([np.abs(b[1] - a[1]).max() for a, b in zip(run, run[1:])])  # noqa: E731
+    assert steps(caps).max() < 1e-12
+    sc = steps(conv)
+    assert sc.max() > 1e-3 and np.count_nonzero(sc > 1e-3) >= 2  # [m] jumps of n^T J_p, |dq| = 2 mrad
+
+
+def test_bad_geometry_key(tmp_path):
+    raw = yaml.safe_load((ROOT / "scenarios" / "arm4c_circle.yaml").read_text())
+    raw["robot"]["urdf"] = str(ROOT / "robots" / "arm4c.urdf")
+    raw["tasks"][0]["geometry"] = "exact"
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    r = CliRunner().invoke(main, ["validate", str(p)])
+    assert r.exit_code != 0 and "tasks[0].geometry" in r.output and "convex" in r.output, r.output
+    assert "Traceback" not in r.output
+    raw["tasks"][0]["geometry"] = "convex"
+    raw["tasks"][0]["links"] = ["link3", "tcp"]  # tcp has no <collision> element
+    p.write_text(yaml.safe_dump(raw))
+    r = CliRunner().invoke(main, ["validate", str(p)])
+    assert r.exit_code != 0 and "tasks[0].links[1]" in r.output and "URDF collision geometry" in r.output, r.output
+
+
+def test_convex_on_a_described_robot_uses_the_urdf():
+    """Baxter's description has hand-written capsules; `geometry: convex` takes its URDF's
+    cylinders instead (exact, through coal)."""
+    sc = load_scenario(ROOT / "scenarios" / "baxter_hands.yaml", {"tasks.hands.geometry": "convex"})
+    kinds = {b.shape.kind for b in sc.tasks[0].pairs[0]}
+    assert kinds == {"cylinder"}
+    st = State(sc.robot, np.array(sc.sim.gravity))
+    st.update(0.0, sc.q0, np.zeros_like(sc.q0))
+    ev = sc.tasks[0].evaluate(st)
+    assert 0.0 < ev.distance < 0.5
