@@ -226,6 +226,22 @@ runs:
           torque_rate_violations: {gt: 1000}             # (4796)
           torque_jump_max: {gt: 50.0}                    # [Nm] (187)
       weighted: *arm4c_unstable                          # (4480, 200 Nm)
+  # the same with exact bodies (`geometry: convex`): link3 and link4 as the convex hulls of
+  # their URDF meshes (coal) instead of the fitted capsules (docs/findings.md)
+  - scenario: arm4c_circle.yaml
+    name: arm4c_circle_convex
+    set: {tasks.ball_avoidance.geometry: convex}
+    expect:
+      levels.ball_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] point-to-hull distance is C^1
+      discontinuous: {}
+      dls: {}
+      hqp: *arm4c_unstable
+      weighted: *arm4c_unstable
 
   # a joint end stop (z = joint angle) against a TCP task pulling past it
   - scenario: panda_joint_limit.yaml

@@ -3,7 +3,7 @@ collision mesh as the convex hull of its vertices, distances through coal.
 
 - the distance of a hull to a sphere equals the brute-force point-triangle distance of
   the sphere's centre to the hull's triangles (scipy's qhull, an independent hull) minus
-  the radius; to a box, the distance of two convex point sets solved as a QP (scipy);
+  the radius; to a box, the distance of two convex point sets solved as a QP (proxsuite);
 - the distance Jacobian n^T (J_pa - J_pb) equals central differences of the distance
   along random joint directions where the one-sided differences agree (away from the
   switches of the witness feature), for a collision (obstacle: sphere, box) and a
@@ -92,7 +92,7 @@ def test_hull_sphere_distance_brute_force():
 
 
 def test_hull_box_distance_qp():
-    from scipy.optimize import minimize
+    from proxsuite import proxqp
     from scipy.spatial import ConvexHull
 
     V = _verts()
@@ -107,20 +107,20 @@ def test_hull_box_distance_qp():
         A = V @ R.T + t
         B = corners + tb
 
-        def f(x):
-            return float(np.sum((x[:len(A)] @ A - x[len(A):] @ B) ** 2))
-
-        n = len(A) + len(B)
-        cons = [{"type": "eq", "fun": lambda x: np.sum(x[:len(A)]) - 1.0},
-                {"type": "eq", "fun": lambda x: np.sum(x[len(A):]) - 1.0}]
-        x0 = np.r_[np.full(len(A), 1.0 / len(A)), np.full(len(B), 1.0 / len(B))]
-        res = minimize(f, x0, method="SLSQP", bounds=[(0, 1)] * n, constraints=cons,
-                       options={"ftol": 1e-16, "maxiter": 500})
-        exact = np.sqrt(res.fun)
+        # min |sum_i l_i a_i - sum_j m_j b_j|^2 over the two simplices (proxsuite's dense QP)
+        M = np.hstack([A.T, -B.T])
+        n = M.shape[1]
+        Aeq = np.zeros((2, n))
+        Aeq[0, :len(A)] = 1.0
+        Aeq[1, len(A):] = 1.0
+        res = proxqp.dense.solve(H=M.T @ M, g=np.zeros(n), A=Aeq, b=np.ones(2), l_box=np.zeros(n),
+                                 u_box=np.ones(n), eps_abs=1e-13)
+        x = res.x
+        exact = float(np.linalg.norm(M @ x))
         if exact < 0.01:
             continue
         hit = g.pair_distance(hull, R, t, None, g.box(2 * half), I3, tb, None)
-        assert hit.d == pytest.approx(exact, abs=2e-6)  # SLSQP's own accuracy
+        assert hit.d == pytest.approx(exact, abs=1e-8)
         # the witnesses lie on the two bodies and realise the distance
         assert np.linalg.norm(hit.pa - hit.pb) == pytest.approx(hit.d, abs=1e-9)
         assert np.all(np.abs(hit.pb - tb) <= half + 1e-9)

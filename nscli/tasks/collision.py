@@ -379,7 +379,8 @@ def bodies_on(node: dict, key: str, ctx: Context) -> list[Body]:
     in its description or fitted to its URDF meshes), with ``geometry: convex`` the URDF's
     collision geometry as it is, meshes as their convex hulls (:meth:`RobotModel.convex_bodies`)."""
     rd, path, robot = ctx.rd, ctx.path, ctx.robot
-    geometry = rd.choice(node, "geometry", path, GEOMETRIES, "primitives")
+    # read without filling the default in (the resolved scenarios of the baselines stay as they were)
+    geometry = rd.choice(node, "geometry", path, GEOMETRIES) if node.get("geometry") is not None else "primitives"
     links = rd.get(node, key, path)
     if geometry == "convex":
         try:
