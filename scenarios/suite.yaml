@@ -202,6 +202,36 @@ runs:
       continuous:
         expect:
           torque_jump_max: {gt: 1.0}                     # [Nm] the defect the band removes
+  # the Panda with its mesh collision geometry (robots/panda_meshes.yaml): link7 and the hand
+  # as capsules fitted to their meshes, then as the meshes' convex hulls (`geometry: convex`),
+  # whose flat faces turn parallel to the wall: the witness jumps across a face (docs/findings.md)
+  - scenario: panda_wall.yaml
+    name: panda_wall_fitted
+    set: {robot.name: panda_meshes}
+    expect:
+      levels.wall_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.66)
+      discontinuous: {}
+      dls: {}
+      hqp: {}
+      weighted: {}
+  - scenario: panda_wall.yaml
+    name: panda_wall_convex
+    set: {robot.name: panda_meshes, tasks.wall_avoidance.geometry: convex}
+    expect:
+      levels.wall_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_jump_max: {gt: 1.0}                     # [Nm] finding: a hull face parallel to the wall (6.9)
+      discontinuous: {}
+      dls: {}
+      hqp: {}
+      weighted: {}
 
   # a bare URDF (mesh collision geometry, continuous joints) drawing a circle past a ball
   - scenario: arm4c_circle.yaml
