@@ -61,6 +61,15 @@ def list_cmd(what: str, folder: Path) -> None:
                                   for ln, v in links.items())
                 click.echo(f"  collision bodies: {len(rm.bodies)} on {shown}")
                 click.echo(f"  self-collision pairs disabled by the SRDF: {len(rm.disabled_pairs)}")
+            try:
+                exact = rm.convex_bodies()
+            except NscliError as exc:
+                click.echo(f"  geometry: convex: not available ({exc})")
+                exact = []
+            if exact:
+                meshes = sum(b.shape.kind == "mesh" for b in exact)
+                click.echo(f"  geometry: convex: {len(exact)} URDF collision objects on "
+                           f"{len({b.link for b in exact})} links ({meshes} meshes as convex hulls)")
     else:
         _list_scenarios(folder)
 
