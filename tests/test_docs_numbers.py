@@ -189,3 +189,46 @@ def test_findings_slider_rows_fresh(n_max):
     c = cells(FINDINGS, f"| {n_max} |")
     assert c[1:] == [fixed(2)(mc["torque_jump_max"]), g(3)(md["torque_jump_max"]),
                      i(md["levels"]["wall"]["activation_switches"])]
+
+
+EXACT = [(label, run, meth, task)
+         for meths, runs in ((("continuous", "discontinuous", "dls"),
+                              (("arm4c_circle (fitted)", "arm4c_circle", "ball_avoidance"),
+                               ("arm4c_circle_convex", "arm4c_circle_convex", "ball_avoidance"))),
+                             (("continuous", "discontinuous", "dls", "hqp"),
+                              (("panda_wall_fitted", "panda_wall_fitted", "wall_avoidance"),
+                               ("panda_wall_convex", "panda_wall_convex", "wall_avoidance"))))
+         for meth in meths for label, run, task in runs]
+
+
+@pytest.mark.parametrize("label, run, meth, task", EXACT, ids=[f"{e[1]}/{e[2]}" for e in EXACT])
+def test_findings_exact_bodies(label, run, meth, task):
+    """The fitted-capsule vs convex-hull table (geometry: convex) from the suite's baselines."""
+    c = cells(section("Exact robot bodies"), f"| {label} | {meth} |")
+    r = f"{run}/{meth}"
+    sw = m(r, f"levels.{task}.activation_switches")
+    assert c[2:] == [g(3)(m(r, "torque_jump_max")), i(m(r, "torque_rate_violations")),
+                     "-" if sw is None else i(sw), fixed(4)(m(r, f"levels.{task}.min_distance"))], c
+
+
+@pytest.mark.parametrize("kappa, readme_row, findings_row", [
+    (0.0, "| kappa 0 (hard minimum) |", "| kappa 0 |"),
+    (0.001, "| kappa 1 mm (default) |", "| kappa 1 mm (default) |"),
+    (0.005, "| kappa 5 mm |", "| kappa 5 mm |")])
+def test_smoothing_table_fresh(kappa, readme_row, findings_row):
+    """README / findings: `smoothing` re-examined on baxter_hands (sweeps/baxter_smoothing.yaml),
+    three of its rows from fresh runs; bias = max of true minimum - z while active."""
+    import numpy as np
+    from scenario_runs import run
+
+    res, met = run("baxter_hands", **{"tasks.hands.smoothing": kappa})
+    s = res.series
+    active = s.gate[:, 0] > 0
+    bias = 1000.0 * float(np.max(s.distance[active, 0] - s.z[active, 0]))
+    step = float(np.abs(np.diff(s.tau_levels[:, 0, :], axis=0)).max())
+    lv = met["levels"]["hands"]
+    jump, viol = g(3)(met["torque_jump_max"]), i(met["torque_rate_violations"])
+    readme = (ROOT / "README.md").read_text()
+    assert cells(readme, readme_row)[1:] == [jump, viol, fixed(2)(bias), fixed(4)(lv["min_distance"])]
+    assert cells(FINDINGS, findings_row)[1:] == [jump, viol, g(3)(step), fixed(2)(bias), fixed(4)(lv["min_distance"]),
+                                                 fixed(4)(lv["z_min"])]
