@@ -23,13 +23,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import compensation
-from .kernels import compensation as compiled_compensation
-from .kernels import step as step_kernels
+from .kernels import lazy
 from .plant import Plant
 from .projectors.base import DIAGNOSTICS, LevelsOut, Problem
 from .scenario import Scenario
 from .state import State
+from .world import physical
 
+compiled_compensation = lazy("compensation")  # nscli.kernels.*, imported at their first use
+step_kernels = lazy("step")
 FD_STEP = 1e-6  # [rad] central difference along q' for tau_mu (compensation.tau_mu; Controller.tau_mu)
 #: phases of a step, timed every step (``Series.phase_ns``; ``nscli bench`` reports them)
 PHASES = ("state", "model", "tasks", "distances", "projection", "compensation", "recording", "plant")
@@ -65,6 +67,10 @@ class Series:
     distance: np.ndarray  # (N, r) true minimum distance of distance constraints (nan otherwise)
     phase_ns: np.ndarray  # (N, len(PHASES)) wall time per phase of the step [ns]
     top: np.ndarray  # (N,) index of the task on level 1 (changes only under a schedule)
+    #: per physical obstacle (scenario order of :func:`nscli.world.physical`): summed normal
+    #: force of the plant's contacts during the step [N] and deepest penetration [m]; (N, 0) without
+    contact_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    contact_depth: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def truncate(self, k: int) -> Series:
         return Series(**{name: getattr(self, name)[:k] for name in self.__dataclass_fields__})
@@ -82,7 +88,7 @@ class RunResult:
     info: dict = field(default_factory=dict)
 
 
-def _alloc(N: int, n: int, r: int) -> Series:
+def _alloc(N: int, n: int, r: int, physical: int = 0) -> Series:
     z = np.zeros
     return Series(
         t=z(N), q=z((N, n)), v=z((N, n)), tau=z((N, n)), tau_levels=z((N, r, n)), tau_raw=z((N, r, n)),
@@ -91,6 +97,7 @@ def _alloc(N: int, n: int, r: int) -> Series:
         step_ns=np.zeros(N, dtype=np.int64), points=np.full((N, r, 2, 3), np.nan),
         saturated=np.zeros(N, dtype=bool), distance=np.full((N, r), np.nan),
         phase_ns=np.zeros((N, len(PHASES)), dtype=np.int64), top=np.zeros(N, dtype=np.int64),
+        contact_force=z((N, physical)), contact_depth=z((N, physical)),
     )
 
 
@@ -123,7 +130,9 @@ class Controller:
             self.fd_configurations = not all(hasattr(sc.tasks[i], "jacobian_rate") for i in self.regular)
             n = sc.robot.nv
             dims = [sc.tasks[i].dim for i in self.regular]
-            self._off = compiled_compensation.offsets(dims)
+            self._off = np.concatenate(([0], np.cumsum(dims))).astype(np.int64)  # level row offsets
+            #: (task index, its rows of the stacked Jacobians) per regular level, for tau_mu's stacking
+            self._rows = [(i, slice(int(a), int(b))) for i, a, b in zip(self.regular, self._off[:-1], self._off[1:])]
             self._M3 = np.zeros((3, n, n))
             self._J3 = np.zeros((3, sum(dims), n))
             self._Jd = np.zeros((sum(dims), n))
@@ -155,14 +164,15 @@ class Controller:
         tasks = self.sc.tasks
         # M and the level Jacobians at q, q+, q-, stacked (the kernel reads them as they are)
         M3, J3, off = self._M3, self._J3, self._off
-        M3[0] = state.M
-        for j, i in enumerate(self.regular):
-            J3[0, off[j]:off[j + 1]] = tasks[i].jacobian(state) if evals is None else evals[i].J
+        J0 = J3[0]
+        for i, rows in self._rows:
+            J0[rows] = tasks[i].jacobian(state) if evals is None else evals[i].J
         if self.compiled and not self.fd_configurations:  # the first-order configurations in the kernel
             Jd = self._Jd
-            for j, i in enumerate(self.regular):
-                Jd[off[j]:off[j + 1]] = tasks[i].jacobian_rate(state)
-            return compiled_compensation.tau_mu_first_order(state.M, state.C, J3[0], Jd, off, v, FD_STEP)
+            for i, rows in self._rows:
+                Jd[rows] = tasks[i].jacobian_rate(state)
+            return compiled_compensation.tau_mu_first_order(state.M, state.C, J0, Jd, off, v, FD_STEP)
+        M3[0] = state.M
         if self.fd_configurations:
             self._configurations_fd(state, v / speed)
         else:
@@ -206,7 +216,8 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     N = sc.sim.steps
     dt = sc.sim.dt
     wall0 = time.perf_counter()
-    ser = _alloc(N, n, r)
+    phys = tuple(physical(sc.world))  # obstacles the plant collides with (none: the robot loads without geometry)
+    ser = _alloc(N, n, r, len(phys))
     ctl = Controller(sc)
     state = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=ctl.comp, kernels=ctl.kernels)
     for name in ctl.undefined:  # diagnostics the method does not define: nan, never a made-up 0
@@ -231,7 +242,7 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
     applied = np.zeros(n)
     spans = [reference_span(t) for t in sc.tasks]
     err_bound = [math.inf] * r
-    with Plant(sc.robot, dt, sc.sim.gravity, sc.q0) as plant:
+    with Plant(sc.robot, dt, sc.sim.gravity, sc.q0, obstacles=phys) as plant:
         k = 0
         tasks = sc.tasks
         is_dist = [t.reports_distance for t in tasks]
@@ -316,11 +327,15 @@ def simulate(sc: Scenario, progress=None) -> RunResult:
                 for j, i in enumerate(regular):
                     energies[1][j][k] = evals[i].J
             c5 = perf()
+            if phys:
+                plant.move_obstacles(t)
             if effort is not None:
                 ser.saturated[k] = saturate(tau, effort, applied)
                 plant.step(applied)
             else:
                 plant.step(tau)
+            if phys:
+                plant.contacts(ser.contact_force[k], ser.contact_depth[k])
             c6 = perf()
             ph[k] = (t0 - c0, c1 - t0, c2 - c1 - dist_ns, dist_ns, c3 - c2, c4 - c3, c5 - c4, c6 - c5)
         else:

@@ -15,11 +15,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .kernels import check_mode
-from .kernels.step import cholesky_inverse
+from .kernels import check_mode, lazy
 from .robot import RobotModel
 
 LWA = pin.LOCAL_WORLD_ALIGNED
+ks = lazy("step")  # nscli.kernels.step, imported at its first use
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -87,7 +87,7 @@ class State:
             return
         self.g = pin.computeGeneralizedGravity(m, d, q).copy()
         if self._compiled:
-            self.L, self.Linv, ok = cholesky_inverse(self.M)
+            self.L, self.Linv, ok = ks.cholesky_inverse(self.M)
             if not ok:
                 raise np.linalg.LinAlgError("the inertia matrix is not positive definite")
         else:
@@ -116,6 +116,8 @@ class State:
         J = self._jac.get(fid)
         if J is None:
             J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
+            if J.ndim == 1:  # Pinocchio returns a 6-vector for a 1-DOF model
+                J = J.reshape(6, 1)
             self._jac[fid] = J
         return J
 
@@ -132,6 +134,8 @@ class State:
                 pin.computeJointJacobiansTimeVariation(self.model, self._data_rate, self.qp, self.v)
                 self._rate_ready = True
             Jd = pin.getFrameJacobianTimeVariation(self.model, self._data_rate, fid, LWA)
+            if Jd.ndim == 1:  # 1-DOF model: a 6-vector
+                Jd = Jd.reshape(6, 1)
             self._jac_rate[fid] = Jd
         return Jd
 

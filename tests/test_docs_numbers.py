@@ -232,3 +232,52 @@ def test_smoothing_table_fresh(kappa, readme_row, findings_row):
     assert cells(readme, readme_row)[1:] == [jump, viol, fixed(2)(bias), fixed(4)(lv["min_distance"])]
     assert cells(FINDINGS, findings_row)[1:] == [jump, viol, g(3)(step), fixed(2)(bias), fixed(4)(lv["min_distance"]),
                                                  fixed(4)(lv["z_min"])]
+
+
+def test_findings_physical_table():
+    """The physical-table table, against the baselines of its suite runs."""
+    rows = [(f"| {meth} |", f"panda_table_physical/{meth}") for meth in ("continuous", "discontinuous", "dls", "hqp",
+                                                                        "weighted")]
+    rows.append(("| continuous, avoidance on the wrist only |", "panda_table_physical_wrist_only/continuous"))
+    doc = section("Obstacles the plant can touch")
+    for prefix, run in rows:
+        c = _row_cells(doc, prefix, 0)  # the first table's row
+        assert c[1:] == [i(m(run, "contact_steps")), g(4)(m(run, "contact_force_max")), g(4)(m(run, "contact_impulse")),
+                         fixed(4)(m(run, "levels.table_avoidance.min_distance")), g(3)(m(run, "torque_jump_max")),
+                         i(m(run, "torque_rate_violations"))], (prefix, c)
+    w = "panda_table_physical_wrist_only/continuous"
+    text = " ".join(doc.split())
+    assert f"land at t = {5.0 - m(w, 'contact_steps') * 0.001:.3f} s" in text  # in contact from then to the end
+    assert f"({g(4)(m(w, 'contact_force_max'))} N for 1 ms" in text
+    assert f"by at most {g(2)(m(w, 'contact_penetration_max'))} m" in text
+    assert f"({g(3)(m(w, 'torque_jump_max'))} Nm, {i(m(w, 'torque_rate_violations'))} violations)" in text
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"(a {g(4)(m(w, 'contact_force_max'))} N impact step)" in readme
+    assert f"stay in contact for {i(m(w, 'contact_steps'))} steps" in readme
+
+
+def test_findings_physical_table_fast():
+    doc = section("Obstacles the plant can touch")
+    for meth in ("continuous", "discontinuous", "dls", "hqp", "weighted"):
+        run = f"panda_table_physical_fast/{meth}"
+        c = _row_cells(doc, f"| {meth} |", 1)  # the second table's row
+        assert c[1:] == [i(m(run, "contact_steps")), g(4)(m(run, "contact_force_max")), g(3)(m(run, "contact_impulse")),
+                         fixed(4)(m(run, "levels.table_avoidance.min_distance")),
+                         i(m(run, "torque_saturation_steps"))], (meth, c)
+    f = "panda_table_physical_fast/"
+    imp = [m(f + meth, "contact_impulse") for meth in ("continuous", "discontinuous", "dls")]
+    sat = [m(f + meth, "torque_saturation_steps") for meth in ("continuous", "discontinuous", "dls")]
+    clear = [m(f + meth, "levels.table_avoidance.min_distance") * 1e3 for meth in ("hqp", "weighted")]
+    text = " ".join(doc.split())
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"one step's impulse of {min(imp):.0f}-{max(imp):.0f} N s" in text
+    assert f"hit the table once, {min(imp):.0f}-{max(imp):.0f} N s in one step" in readme
+    assert f"clipped in {min(sat)}-{max(sat)} steps" in text
+    assert f"stops the hand {min(clear):.0f}-{max(clear):.0f} mm above" in text
+    assert f"stops the hand {min(clear):.0f}-{max(clear):.0f} mm above" in readme
+
+
+def _row_cells(doc: str, prefix: str, k: int) -> list[str]:
+    """The cells of the k-th table row starting with ``prefix`` (two tables share row names)."""
+    lines = [ln for ln in doc.splitlines() if ln.startswith(prefix)]
+    return [c.strip() for c in lines[k].strip().strip("|").split("|")]
