@@ -202,6 +202,36 @@ runs:
       continuous:
         expect:
           torque_jump_max: {gt: 1.0}                     # [Nm] the defect the band removes
+  # the Panda with its mesh collision geometry (robots/panda_meshes.yaml): link7 and the hand
+  # as capsules fitted to their meshes, then as the meshes' convex hulls (`geometry: convex`),
+  # whose flat faces turn parallel to the wall: the witness jumps across a face (docs/findings.md)
+  - scenario: panda_wall.yaml
+    name: panda_wall_fitted
+    set: {robot.name: panda_meshes}
+    expect:
+      levels.wall_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] (0.66)
+      discontinuous: {}
+      dls: {}
+      hqp: {}
+      weighted: {}
+  - scenario: panda_wall.yaml
+    name: panda_wall_convex
+    set: {robot.name: panda_meshes, tasks.wall_avoidance.geometry: convex}
+    expect:
+      levels.wall_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_jump_max: {gt: 1.0}                     # [Nm] finding: a hull face parallel to the wall (6.9)
+      discontinuous: {}
+      dls: {}
+      hqp: {}
+      weighted: {}
 
   # the table physical (issue 14 item 6): the plant collides with it. Guarded by the
   # avoidance, no method touches it (the plant measures no contact)
@@ -284,6 +314,22 @@ runs:
           torque_rate_violations: {gt: 1000}             # (4796)
           torque_jump_max: {gt: 50.0}                    # [Nm] (187)
       weighted: *arm4c_unstable                          # (4480, 200 Nm)
+  # the same with exact bodies (`geometry: convex`): link3 and link4 as the convex hulls of
+  # their URDF meshes (coal) instead of the fitted capsules (docs/findings.md)
+  - scenario: arm4c_circle.yaml
+    name: arm4c_circle_convex
+    set: {tasks.ball_avoidance.geometry: convex}
+    expect:
+      levels.ball_avoidance.min_distance: {gt: 0.0}      # [m] no contact
+    methods:
+      continuous:
+        expect:
+          torque_rate_violations: {eq: 0}
+          torque_jump_max: {lt: 1.0}                     # [Nm] point-to-hull distance is C^1
+      discontinuous: {}
+      dls: {}
+      hqp: *arm4c_unstable
+      weighted: *arm4c_unstable
 
   # a joint end stop (z = joint angle) against a TCP task pulling past it
   - scenario: panda_joint_limit.yaml
