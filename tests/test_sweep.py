@@ -230,3 +230,24 @@ def test_cli_default_out_is_the_sweep_packages():
     from nscli.cli import sweep as cli_sweep
 
     assert cli_sweep.DEFAULT_OUT == sw.DEFAULT_OUT
+
+
+def test_figures_drawn_here_when_no_process_can_start(tmp_path, monkeypatch):
+    """A broken helper pool does not lose the figures: they are drawn in this process."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from nscli.sweep import figures
+
+    design = sw.with_options(sw.SweepDesign(name="slider_wall", scenarios=(SLIDER,)),
+                             grid=[sw.parse_grid_option("tasks.wall.activation.n_max=2,20")],
+                             fixed=[("sim.duration", 0.2)], methods=["continuous"])
+    res = sw.run_sweep(design, tmp_path / "runs", sw.SerialEngine(), figures=False)
+
+    class Broken:
+        def __init__(self, *a, **k):
+            raise BrokenProcessPool("no process")
+
+    monkeypatch.setattr("concurrent.futures.ProcessPoolExecutor", Broken)
+    files, _ = figures.make_figures(res.table, design, tmp_path / "f", processes=2)
+    assert [p.name for p in files] == ["vs_tasks.wall.activation.n_max.png", "box.png"]
+    assert all(p.stat().st_size > 1000 for p in files)

@@ -105,19 +105,37 @@ def make_figures(table: pd.DataFrame, design: SweepDesign, root: Path,
     """
     todo = figure_list(table, design)
     if processes > 1 and len(todo) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        from ..jobs import pool_context
-        from ..jobs.worker import init_pool_worker
-
-        with ProcessPoolExecutor(min(processes, len(todo)) - 1, mp_context=pool_context(),
-                                 initializer=init_pool_worker, initargs=(os.getpid(), ())) as ex:
-            futs = [ex.submit(draw_figure, item, table, design, root) for item in todo[1:]]
-            done = [draw_figure(todo[0], table, design, root)] + [f.result() for f in futs]
+        done = _draw_side_by_side(todo, table, design, root, min(processes, len(todo)) - 1)
     else:
         done = [draw_figure(item, table, design, root) for item in todo]
     files = [path for path, _ in done if path is not None]
     return files, [w for _, warn in done for w in warn]
+
+
+def _draw_side_by_side(todo: list, table: pd.DataFrame, design: SweepDesign, root: Path,
+                       helpers: int) -> list[tuple[Path | None, list[str]]]:
+    """The first figure here, the others in ``helpers`` processes; a figure whose process
+    could not run (the pool broke, no process could start) is drawn here instead."""
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from ..jobs import pool_context
+    from ..jobs.worker import init_pool_worker
+
+    try:
+        ex = ProcessPoolExecutor(helpers, mp_context=pool_context(), initializer=init_pool_worker,
+                                 initargs=(os.getpid(), ()))
+        futs = [ex.submit(draw_figure, item, table, design, root) for item in todo[1:]]
+    except (OSError, BrokenProcessPool):
+        return [draw_figure(item, table, design, root) for item in todo]
+    with ex:
+        done = [draw_figure(todo[0], table, design, root)]
+        for item, f in zip(todo[1:], futs, strict=True):
+            try:
+                done.append(f.result())
+            except (OSError, BrokenProcessPool):
+                done.append(draw_figure(item, table, design, root))
+    return done
 
 
 def preload() -> None:
