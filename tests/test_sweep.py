@@ -251,3 +251,23 @@ def test_figures_drawn_here_when_no_process_can_start(tmp_path, monkeypatch):
     files, _ = figures.make_figures(res.table, design, tmp_path / "f", processes=2)
     assert [p.name for p in files] == ["vs_tasks.wall.activation.n_max.png", "box.png"]
     assert all(p.stat().st_size > 1000 for p in files)
+
+
+def test_sweep_freezes_the_heap_only_at_exit(tmp_path):
+    """`nscli sweep` registers gc.freeze for interpreter exit (the last collections there
+    cost ~0.5 s); in the process itself nothing is frozen (an in-process caller's garbage is
+    still collected)."""
+    import gc
+
+    r = invoke("sweep", SLIDER, "--grid", "tasks.wall.activation.n_max=2", "--methods", "dls", "--workers", 1,
+               *SHORT, "--out", tmp_path / "a")
+    assert r.exit_code == 0, r.output
+    assert gc.get_freeze_count() == 0
+    code = ("import atexit, gc, sys\n"
+            "atexit.register(lambda: sys.stderr.write(f'frozen={gc.get_freeze_count() > 0}\\n'))\n"
+            "from nscli.cli import main\n"
+            f"main(['sweep', {str(SLIDER)!r}, '--grid', 'tasks.wall.activation.n_max=2', '--methods', 'dls',"
+            f" '--workers', '1', '--duration', '0.3', '--no-figures', '--out', {str(tmp_path / 'b')!r}])")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "frozen=True" in p.stderr, p.stderr

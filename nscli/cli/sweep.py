@@ -8,6 +8,8 @@ whose own imports then run alongside (:func:`nscli.jobs.start_forkserver`).
 
 from __future__ import annotations
 
+import atexit
+import gc
 import os
 import signal
 from collections import Counter
@@ -93,6 +95,10 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     """
     if workers and scheduler:
         raise click.UsageError("give --workers (local pool) or --scheduler (Dask cluster), not both")
+    # when the process exits: the interpreter's last garbage collections walk every object of
+    # pandas, matplotlib, numba and the runs (~0.5 s after the figures); frozen, they are
+    # skipped (objects are still freed by reference counting; atexit clean-ups run before)
+    atexit.register(gc.freeze)
     n = workers or _cores()
     if not scheduler and n > 1:
         from ..jobs import start_forkserver

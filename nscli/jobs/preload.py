@@ -13,7 +13,14 @@ imported; nothing else imports it.
 
 from __future__ import annotations
 
+import atexit
+import gc
+
 from .worker import warm_up
+
+# the forkserver outlives the driver by its own exit; its last garbage collections over the
+# warm-up's objects are skipped (as nscli sweep does for the driver), so the caller's pipes close sooner
+atexit.register(gc.freeze)
 
 try:
     warm_up()
