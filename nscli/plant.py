@@ -86,6 +86,18 @@ class _Clients:
 _CLIENTS = _Clients()
 
 
+#: a link may start at most this deep inside a physical obstacle [m]: the contact solver
+#: pushes a start overlap out in the first steps with a force ~ depth / dt^2 (a 1 kg body
+#: 10 mm deep: 800 N; a UR5 upper arm 21 mm deep: 2e9 N), which no method caused
+START_OVERLAP_TOL = 1e-4
+
+
+def start_overlaps(robot: RobotModel, q0: np.ndarray, obstacles: tuple) -> list[tuple[int, str, float]]:
+    """:meth:`Plant.overlaps` of the robot at q0 and the physical ``obstacles`` at t = 0."""
+    with Plant(robot, 1e-3, (0.0, 0.0, 0.0), q0, obstacles=obstacles) as pl:
+        return pl.overlaps()
+
+
 class PlantURDF(NamedTuple):
     path: Path  # the file PyBullet loads
     massless: frozenset[str]  # links without <inertial> (PyBullet would give them 1 kg)
@@ -180,6 +192,19 @@ class Plant:
             if info[2] == p.JOINT_FIXED and info[16] in out:
                 out.append(j)
         return out
+
+    def overlaps(self, tol: float = START_OVERLAP_TOL) -> list[tuple[int, str, float]]:
+        """(obstacle index, link name, depth [m]) of every link that can move and is more than
+        ``tol`` inside a physical obstacle now (PyBullet's closest points), deepest first."""
+        p, cid, rigid = self.p, self.cid, set(self.rigid_links())
+        out: dict[tuple[int, int], float] = {}
+        for i, ob in enumerate(self.obstacle_bodies):
+            for c in p.getClosestPoints(self.body, ob, 0.0, physicsClientId=cid):
+                if c[3] not in rigid and -c[8] > tol:
+                    out[(i, c[3])] = max(out.get((i, c[3]), 0.0), -c[8])
+        names = {j: p.getJointInfo(self.body, j, physicsClientId=cid)[12].decode()
+                 for j in {j for _, j in out}}
+        return sorted(((i, names[j], d) for (i, j), d in out.items()), key=lambda x: -x[2])
 
     def move_obstacles(self, t: float) -> None:
         """Moving physical obstacles to their pose at t, with the velocity of their reference

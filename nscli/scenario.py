@@ -223,7 +223,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
     )
 
     world = _world(rd, top, base)
-    _check_physical(rd, world, robot)
+    _check_physical(rd, world, robot, q0)
     tasks = _tasks(rd, top, robot, proj.shape, world, mode)
     _check_end_stops(rd, tasks, robot, q0)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
@@ -486,7 +486,7 @@ def _physical(rd: Reader, node: dict, path: str) -> bool:
     return v
 
 
-def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel) -> None:
+def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel, q0: np.ndarray) -> None:
     """A physical obstacle needs a robot the plant can collide: one with URDF collision geometry."""
     from .plant import urdf_collision_links, urdf_collision_mesh_problems
 
@@ -504,6 +504,16 @@ def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel) -> Non
         rd.fail(f"world[{phys[0]}].physical", f"the plant cannot load the collision geometry of robot {robot.name} "
                                               f"({urdf.name}): {'; '.join(problems[:3])}{more}; give the links OBJ, "
                                               "binary STL or COLLADA collision meshes, or leave the obstacle virtual")
+    from .plant import START_OVERLAP_TOL, start_overlaps
+
+    inside = start_overlaps(robot, q0, tuple(world[i] for i in phys))
+    if inside:
+        j, link, depth = inside[0]
+        rd.fail(f"world[{phys[j]}]", f"robot link {link} starts {depth * 1e3:.3g} mm inside physical obstacle "
+                                     f"{world[phys[j]].name!r} at q0 (the plant's collision geometry; at most "
+                                     f"{START_OVERLAP_TOL * 1e3:g} mm): the contact solver would push it out in the "
+                                     "first steps with a force no method caused; move the obstacle or q0, or leave "
+                                     "the obstacle virtual")
 
 
 def _check_end_stops(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:

@@ -324,6 +324,37 @@ def test_c_a_robot_collision_mesh_the_plant_cannot_load_is_refused(tmp_path, mes
     assert "world[0].physical" in msg and "link tip" in msg and says in msg and "pusher.urdf" in msg
 
 
+@pytest.mark.parametrize("inside", [0.002, 0.0])
+def test_c_a_robot_starting_inside_a_physical_obstacle_is_refused(tmp_path, inside):
+    """The pusher's sphere starting 2 mm inside the wall (geometry: q0 + r - face): the contact
+    solver would kick it out with a force no method caused (160 N for this 1 kg body; 2e9 N
+    for a UR5 upper arm 21 mm deep). Refused at load, naming the obstacle, the link and the
+    depth; touching the wall (0 mm) is a start like any other."""
+    doc = _scenario(tmp_path, [_wall(True)], [_joint_pull(WALL - RADIUS + inside)])
+    doc["robot"]["q0"] = [WALL - RADIUS + inside]
+    if inside:
+        msg = _error(tmp_path, doc)
+        assert "world[0]" in msg and "link tip" in msg and "2 mm inside" in msg and "'wall'" in msg
+    else:
+        _load(tmp_path, doc)
+
+
+def test_c_a_floor_through_the_panda_base_is_refused(tmp_path):
+    """The Panda's URDF gives panda_link1 (which turns with joint 1) a sphere of radius 0.09 m
+    at z = 0.333 - 0.333 = 0, the base's plane: a physical floor with its top at z = 0 holds
+    90 mm of it (the URDF's numbers); with the top at -0.0905 m it is clear."""
+    from nscli.scenario import load_dict
+
+    doc = yaml.safe_load((SCEN / "panda_table_physical.yaml").read_text())
+    floor = {"name": "floor", "kind": "box", "size": [2.0, 2.0, 0.1], "position": [0.0, 0.0, -0.05], "physical": True}
+    doc["world"].append(floor)
+    with pytest.raises(ScenarioError) as ei:
+        load_dict(doc, str(SCEN / "panda_table_physical.yaml"), SCEN)
+    assert "world[1]" in str(ei.value) and "panda_link1 starts 90 mm inside" in str(ei.value)
+    floor["position"] = [0.0, 0.0, -0.0905 - 0.05]
+    load_dict(doc, str(SCEN / "panda_table_physical.yaml"), SCEN)
+
+
 def test_c_validate_refuses_it_in_one_paragraph(tmp_path):
     from click.testing import CliRunner
 
