@@ -26,7 +26,7 @@ from .robot import RobotModel, available_robots, load_robot_spec, robot_model, s
 from .schedule import Event, Schedule, ScheduleError
 from .tasks.base import COMMON_KEYS, Compliance, Context, Task
 from .trajectory import Reference
-from .world import Obstacle
+from .world import Obstacle, check_physical, read_physical
 from .writing import folder_name_problem
 
 SCHEMA = 1
@@ -223,7 +223,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
     )
 
     world = _world(rd, top, base)
-    _check_physical(rd, world, robot, q0)
+    check_physical(rd, world, robot, q0)
     tasks = _tasks(rd, top, robot, proj.shape, world, mode)
     _check_end_stops(rd, tasks, robot, q0)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
@@ -469,51 +469,9 @@ def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
         ref = rd.reference(node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
             Reference.constant(rd.vector(node, "position", path, 3))
         rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
-        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=_physical(rd, node, path)))
+        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=read_physical(rd, node, path)))
     return out
 
-
-
-def _physical(rd: Reader, node: dict, path: str) -> bool:
-    """``physical`` of an obstacle (default false: virtual). Not filled into the resolved
-    scenario when absent, so the resolved scenarios of virtual worlds stay as they were."""
-    if "physical" not in node:
-        return False
-    v = node["physical"]
-    if not isinstance(v, bool):
-        rd.fail(f"{path}.physical", f"must be true (the plant collides with it) or false (virtual, the default), "
-                                    f"got {short(v)}")
-    return v
-
-
-def _check_physical(rd: Reader, world: list[Obstacle], robot: RobotModel, q0: np.ndarray) -> None:
-    """A physical obstacle needs a robot the plant can collide: one with URDF collision geometry."""
-    from .plant import urdf_collision_links, urdf_collision_mesh_problems
-
-    phys = [i for i, ob in enumerate(world) if ob.physical]
-    if not phys:
-        return
-    urdf = Path(robot.spec.urdf)
-    if not urdf_collision_links(urdf):
-        rd.fail(f"world[{phys[0]}].physical", f"the URDF of robot {robot.name} ({urdf.name}) has no "
-                                              "<collision> geometry, so the plant cannot touch the obstacle; give "
-                                              "the robot collision elements or leave the obstacle virtual")
-    problems = urdf_collision_mesh_problems(urdf)
-    if problems:
-        more = f" (+{len(problems) - 3} more)" if len(problems) > 3 else ""
-        rd.fail(f"world[{phys[0]}].physical", f"the plant cannot load the collision geometry of robot {robot.name} "
-                                              f"({urdf.name}): {'; '.join(problems[:3])}{more}; give the links OBJ, "
-                                              "binary STL or COLLADA collision meshes, or leave the obstacle virtual")
-    from .plant import START_OVERLAP_TOL, start_overlaps
-
-    inside = start_overlaps(robot, q0, tuple(world[i] for i in phys))
-    if inside:
-        j, link, depth = inside[0]
-        rd.fail(f"world[{phys[j]}]", f"robot link {link} starts {depth * 1e3:.3g} mm inside physical obstacle "
-                                     f"{world[phys[j]].name!r} at q0 (the plant's collision geometry; at most "
-                                     f"{START_OVERLAP_TOL * 1e3:g} mm): the contact solver would push it out in the "
-                                     "first steps with a force no method caused; move the obstacle or q0, or leave "
-                                     "the obstacle virtual")
 
 
 def _check_end_stops(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:
