@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .bodies import Body, convex_bodies, robot_bodies
 from .errors import RobotError, ScenarioError, did_you_mean, short
 from .loading import read_yaml
 
@@ -325,7 +326,7 @@ class RobotModel:
         self._posture = None
         if spec.srdf is not None:
             self.disabled_pairs, self._posture = _read_srdf(spec, self.joint_names)
-        self.bodies = _bodies(self, geom)
+        self.bodies = robot_bodies(self, geom)
         self._convex: list[Body] | None = None
         if spec.default_posture is not None and len(spec.default_posture) != self.nv:
             raise ScenarioError(str(spec.file), "default_posture", f"has {len(spec.default_posture)} values; {spec.name} has {self.nv} controlled joints {self.joint_names}")
@@ -367,7 +368,7 @@ class RobotModel:
         as the convex hull of its vertices, spheres, boxes, cylinders and capsules as
         themselves; loaded on first use (whatever the description's own bodies are)."""
         if self._convex is None:
-            self._convex = _convex_bodies(self)
+            self._convex = convex_bodies(self)
         return self._convex
 
     def frame_id(self, name: str) -> int:
@@ -429,109 +430,3 @@ def _read_srdf(spec: RobotSpec, joints: list[str]) -> tuple[set[frozenset[str]],
     if want is not None and posture is None:
         raise ScenarioError(str(spec.file), "srdf_state", f"no group_state {want!r} covering all controlled joints in {spec.srdf.name}")
     return pairs, posture
-
-
-class Body:
-    """A collision primitive attached to a link: shape in the parent joint frame."""
-
-    def __init__(self, name: str, link: str, joint: int, placement, shape, fitted: bool = False) -> None:
-        self.name = name
-        self.fitted = fitted  # a capsule fitted to a URDF mesh (geometry.fit_capsule)
-        self.link = link
-        self.joint = joint  # Pinocchio joint id that carries it
-        self.R = np.array(placement.rotation)
-        self.t = np.array(placement.translation)
-        self.shape = shape
-
-    def __repr__(self) -> str:
-        return f"Body({self.name!r} on {self.link!r}: {self.shape.kind})"
-
-
-def _collision_geometry(rm: RobotModel):
-    """Pinocchio's collision GeometryModel of the URDF, reduced like the model (locked joints)."""
-    import pinocchio as pin
-
-    spec = rm.spec
-    err: list[str] = []
-    dirs = [str(_package_root()), str(spec.urdf.parent), str(spec.urdf.parent.parent)]
-    try:
-        with captured_stderr(err):
-            geom = pin.buildGeomFromUrdf(rm._full, str(spec.urdf), pin.COLLISION, package_dirs=dirs)
-    except Exception as exc:
-        raise RobotError(f"{spec.urdf.name}: Pinocchio cannot load the collision geometry: {short(str(exc), 200)}") from exc
-    if rm._lock is not None:
-        ids, q_lock = rm._lock
-        _, (geom,) = pin.buildReducedModel(rm._full, [geom], ids, q_lock)
-    return geom
-
-
-def _convex_bodies(rm: RobotModel) -> list[Body]:
-    import coal
-
-    from . import geometry as g
-
-    m = rm.model
-    out: list[Body] = []
-    for go in _collision_geometry(rm).geometryObjects:
-        gm = go.geometry
-        link = m.frames[go.parentFrame].name
-        if isinstance(gm, coal.Sphere):
-            shape = g.sphere(gm.radius)
-        elif isinstance(gm, coal.Capsule):
-            shape = g.capsule(gm.radius, (0, 0, -gm.halfLength), (0, 0, gm.halfLength))
-        elif isinstance(gm, coal.Cylinder):
-            shape = g.Shape("cylinder", half=(float(gm.radius), float(gm.radius), float(gm.halfLength)))
-        elif isinstance(gm, coal.Box):
-            shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
-        elif go.meshPath and hasattr(gm, "vertices") and gm.num_vertices > 0:
-            shape = g.Shape("mesh", mesh=str(go.meshPath), scale=tuple(float(x) for x in go.meshScale))
-            try:
-                if len(g.mesh_hull(shape.mesh, shape.scale)[0]) < 4:
-                    raise ValueError("fewer than 4 hull points")
-            except Exception as exc:
-                raise RobotError(f"{rm.spec.urdf.name}: the collision mesh of {link!r} ({Path(str(go.meshPath)).name}) "
-                                 f"has no convex hull: {short(str(exc), 200)}") from exc
-        else:
-            continue
-        out.append(Body(go.name, link, go.parentJoint, go.placement, shape))
-    return out
-
-
-def _bodies(rm: RobotModel, geom) -> list[Body]:
-    import pinocchio as pin
-
-    from . import geometry as g
-
-    m = rm.model
-    out: list[Body] = []
-    if geom is not None:
-        import coal
-
-        for go in geom.geometryObjects:
-            gm = go.geometry
-            link = m.frames[go.parentFrame].name
-            if isinstance(gm, coal.Sphere):
-                shape = g.sphere(gm.radius)
-            elif isinstance(gm, (coal.Cylinder, coal.Capsule)):
-                h = gm.halfLength
-                shape = g.capsule(gm.radius, (0, 0, -h), (0, 0, h))
-            elif isinstance(gm, coal.Box):
-                shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
-            elif hasattr(gm, "vertices") and gm.num_vertices > 0:  # a mesh: the capsule fitted to its vertices
-                shape = g.fit_capsule(np.array(gm.vertices()))
-                out.append(Body(go.name, link, go.parentJoint, go.placement, shape, fitted=True))
-                continue
-            else:
-                continue
-            out.append(Body(go.name, link, go.parentJoint, go.placement, shape))
-    for link, kind, prm, name in rm.spec.collision_bodies:
-        if not m.existFrame(link):
-            raise ScenarioError(str(rm.spec.file), "collision.bodies", f"{link!r} is not a link of {rm.name}; {did_you_mean(link, [f.name for f in m.frames])}")
-        fr = m.frames[m.getFrameId(link)]
-        if kind == "sphere":
-            shape = g.sphere(float(prm["radius"]), prm.get("center", (0, 0, 0)))
-        else:
-            shape = g.capsule(float(prm["radius"]), prm["p0"], prm["p1"])
-        out.append(Body(name, link, fr.parentJoint, fr.placement, shape))
-    _ = pin
-    return out

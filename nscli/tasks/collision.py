@@ -32,10 +32,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..bodies import Body
 from ..errors import NscliError, did_you_mean
 from ..geometry import Blend, FclObject, blend, capsule_box_features, capsules_box_batch, pair_blend, pair_distance
 from ..kernels import lazy
-from ..robot import Body
 from ..state import State
 from ..world import Obstacle
 from .base import Context, TaskEval, UnilateralConstraint
