@@ -155,7 +155,7 @@ def test_convex_jacobian_finite_differences(tmp_path, obstacle):
             u = rng.normal(size=sc.robot.nv)
             u /= np.linalg.norm(u)
 
-            def z(x):
+            def z(x, task=task):
                 st.update(0.0, x, np.zeros_like(x))
                 ev = task.evaluate(st)
                 return ev.z, ev.J[0]
