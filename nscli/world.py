@@ -61,6 +61,10 @@ def read_physical(rd: Reader, node: dict, path: str) -> bool:
     if not isinstance(v, bool):
         rd.fail(f"{path}.physical", f"must be true (the plant collides with it) or false (virtual, the default), "
                                     f"got {short(v)}")
+    if v and "." in str(node.get("name", "")):
+        rd.fail(f"{path}.name", f"{node['name']!r}: a physical obstacle's name is a part of metric keys "
+                                "(obstacles.<name>.contact_steps) and time-series columns (contact_force.<name>), "
+                                "which a '.' would split; use '_' or '-'")
     return v
 
 

@@ -255,6 +255,17 @@ def test_c_physical_must_be_a_boolean(tmp_path, value):
         assert "world[0].physical" in msg and "true" in msg and "false" in msg
 
 
+def test_c_a_physical_obstacle_name_has_no_dot(tmp_path):
+    """A physical obstacle's name is a key of its metrics and columns: 'table.top' made
+    obstacles.table.top.contact_steps, which a suite expectation could not name (read as
+    obstacle 'table', metric 'top...'). Refused; a virtual obstacle's name is free."""
+    doc = _scenario(tmp_path, [_wall(True, name="wall.top")], [_joint_pull(0.1)])
+    msg = _error(tmp_path, doc)
+    assert "world[0].name" in msg and "'wall.top'" in msg
+    doc["world"][0]["physical"] = False
+    _load(tmp_path, doc)
+
+
 def test_c_a_robot_without_collision_geometry_cannot_touch(tmp_path):
     doc = yaml.safe_load((SCEN / "slider_wall.yaml").read_text())
     doc["world"] = [{"name": "block", "kind": "box", "size": [0.1, 0.1, 0.1], "position": [1.0, 0, 0],
