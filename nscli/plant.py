@@ -431,8 +431,11 @@ def _obstacle_body(p, cid: int, ob) -> int:
     if shape < 0:
         raise RuntimeError(f"PyBullet could not make a collision shape of obstacle {ob.name} ({sh.kind})")
     R, pos, _ = ob.pose(0.0)
-    return p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, basePosition=[float(x) for x in pos],
+    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, basePosition=[float(x) for x in pos],
                              baseOrientation=_quat(R), physicsClientId=cid)
+    if sh.kind == "mesh":  # a convex hull's collision margin (PyBullet: 1 mm) lies outside its points: the
+        p.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)  # body was 1 mm larger
+    return body
 
 
 def _z_onto(d: np.ndarray) -> np.ndarray:

@@ -181,7 +181,7 @@ def test_every_obstacle_shape_stops_the_robot_at_its_surface(tmp_path, kind):
     sc = _load(tmp_path, _scenario(tmp_path, [_wall(True, kind=kind, **extra)], [_joint_pull(WALL)], duration=1.5))
     q = simulate(sc).series.q[:, 0]
     assert _penetration(q).max() < 1e-3
-    assert q[-1] == pytest.approx(WALL - RADIUS, abs=1e-3)
+    assert q[-1] == pytest.approx(WALL - RADIUS, abs=1e-4)  # a mesh stopped it 1 mm early (the hull's margin)
 
 
 def test_a_moving_physical_obstacle_pushes_the_robot(tmp_path):
