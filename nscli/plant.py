@@ -118,9 +118,22 @@ class _URDFs:
         if out is None:
             if self._tmp is None:
                 self._tmp = tempfile.TemporaryDirectory(prefix="nscli-urdf-")
+                _remove_at_process_exit(self._tmp)
             folder = Path(tempfile.mkdtemp(dir=self._tmp.name))
             out = self.made[key] = plant_urdf(src, robot.spec.locked_joints, folder, geometry)
         return out
+
+
+def _remove_at_process_exit(tmp: tempfile.TemporaryDirectory) -> None:
+    """A multiprocessing child (a pool worker) ends with os._exit, which skips the atexit
+    clean-up of ``tmp``; multiprocessing's own exit finalizers still run there. (A folder
+    inherited from the forkserver is the forkserver's to remove: only one made here.)"""
+    import multiprocessing as mp
+
+    if mp.parent_process() is not None:
+        from multiprocessing import util
+
+        util.Finalize(tmp, tmp.cleanup, exitpriority=0)
 
 
 _URDF = _URDFs()

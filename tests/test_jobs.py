@@ -59,13 +59,16 @@ def test_forkserver_preload_runs_the_default_warm_up():
     assert out.stdout.split() == ["True", "True", "True"], out.stdout + out.stderr
 
 
-def test_pool_leaves_no_temporary_folder(tmp_path):
+@pytest.mark.parametrize("kernels", ["compiled", "numpy"])
+def test_pool_leaves_no_temporary_folder(tmp_path, kernels):
     """The plant's stripped URDFs go to a temporary folder per process; pool workers end
-    with os._exit (no clean-up), so each used to leave its folder behind. The folder is now
-    the forkserver's (made in its warm-up, inherited by the workers), removed when it exits."""
+    with os._exit (no atexit clean-up), so each used to leave its folder behind. The
+    forkserver's warm-up makes one its workers inherit (removed when it exits); with
+    NSCLI_KERNELS=numpy there is no warm-up run, and a worker's own folder is removed at
+    the worker's exit (multiprocessing's finalizers)."""
     tmp = tmp_path / "tmp"
     tmp.mkdir()
-    env = dict(os.environ, TMPDIR=str(tmp), NSCLI_NO_PROGRESS="1")
+    env = dict(os.environ, TMPDIR=str(tmp), NSCLI_NO_PROGRESS="1", NSCLI_KERNELS=kernels)
     cmd = [sys.executable, "-c", "from nscli.cli import main; main()", "sweep", str(ROOT / "scenarios" / "ur5_singularity.yaml"),
            "--grid", "sim.duration=0.05,0.1", "--methods", "dls", "--workers", "2", "--no-figures",
            "--out", str(tmp_path / "out")]
