@@ -98,3 +98,19 @@ def test_listed_help_is_the_commands_own():
         cmd = cli.main.get_command(ctx, name)
         assert cmd is not None and cmd.name == name
         assert inspect.cleandoc(cmd.help).split("\n\n")[0].replace("\n", " ") == text, name
+
+
+def test_lazy_kernel_module_copies_and_probes_without_recursion():
+    """copy/pickle make the object without __init__ and probe it for __setstate__ and the
+    like: such probes answer AttributeError without importing the module (they used to
+    recurse on the missing _name until RecursionError)."""
+    import copy
+    import pickle
+
+    from nscli import kernels
+
+    lazy = kernels.lazy("step")
+    assert not hasattr(lazy, "__wrapped__")  # inspect.unwrap's probe (doctest, pytest)
+    assert "compliance_force" not in vars(lazy)  # a dunder probe imports nothing
+    for dup in (copy.copy(lazy), copy.deepcopy(lazy), pickle.loads(pickle.dumps(lazy))):
+        assert dup.compliance_force is lazy.compliance_force

@@ -117,6 +117,11 @@ class Lazy:
         self.__dict__["_name"] = name
 
     def __getattr__(self, attr: str) -> Any:  # only for names not yet copied
+        if attr == "_name" or (attr.startswith("__") and attr.endswith("__")):
+            # probes of protocols (copy's __setstate__, inspect.unwrap's __wrapped__): no kernel
+            # module defines them, so they import nothing (and an object made without
+            # __init__ has no _name to recurse on)
+            raise AttributeError(attr)
         module = importlib.import_module(f"{__name__}.{self._name}")
         self.__dict__.update((k, v) for k, v in vars(module).items() if not k.startswith("__"))
         try:
@@ -126,6 +131,9 @@ class Lazy:
 
     def __repr__(self) -> str:
         return f"<lazy kernel module {__name__}.{self._name}>"
+
+    def __reduce__(self) -> tuple:  # copied or pickled by name, not with the module's names
+        return (Lazy, (self._name,))
 
 
 def lazy(name: str) -> Lazy:
