@@ -11,6 +11,10 @@ collision mesh as the convex hull of its vertices, distances through coal.
 - the witness switches are real: rolling a hull (a 24-sided prism) about its axis with
   its end cap parallel to a wall face, the distance stays constant and so does the
   fitted capsule's Jacobian, while the hull's jumps (its witness wanders over the cap);
+- a <collision> origin (xyz, rpy) and a mesh scale place and scale the hull as the URDF says
+  (vertices from the OBJ text and the URDF's rpy convention, written out here);
+- overlapping shapes: the signed (negative) distance, normal, witnesses and gradient of a
+  sphere inside the hull (face planes) and the depth of a box overlapping it (separating axes);
 - bad keys and links without URDF geometry are refused with the key path.
 """
 
@@ -228,3 +232,113 @@ def test_convex_on_a_described_robot_uses_the_urdf():
     st.update(0.0, sc.q0, np.zeros_like(sc.q0))
     ev = sc.tasks[0].evaluate(st)
     assert 0.0 < ev.distance < 0.5
+
+
+def _rpy(r, p, y):
+    """URDF's rpy: R = Rz(y) Ry(p) Rx(r), written out here."""
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def test_convex_body_placed_and_scaled_as_the_urdf_says(tmp_path):
+    """A <collision> element with an origin (xyz, rpy) and a non-uniform mesh scale: the posed
+    hull's vertices are those of the OBJ text scaled, moved by the origin and by the joint's
+    placement (Pinocchio's forward kinematics of j3), to assimp's float32 precision."""
+    from scipy.spatial import ConvexHull
+
+    from nscli.robot import robot_model, spec_from_urdf
+    from nscli.tasks.collision import body_pose
+
+    xyz, rpy, scale = np.array([0.01, -0.02, 0.2]), (0.3, -0.2, 0.1), np.array([1.5, 0.5, 2.0])
+    text = (ROOT / "robots" / "arm4c.urdf").read_text()
+    old = '<collision><origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>'
+    assert text.count(old) == 1
+    text = text.replace(old, f'<collision><origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/>'
+                             f'<geometry><mesh filename="meshes/arm4c_link3.obj" scale="{" ".join(map(str, scale))}"/>')
+    (tmp_path / "meshes").symlink_to(ROOT / "robots" / "meshes")
+    urdf = tmp_path / "arm4c_scaled.urdf"
+    urdf.write_text(text)
+    rm = robot_model(spec_from_urdf(urdf))
+    (body,) = [b for b in rm.convex_bodies() if b.link == "link3"]
+    st = State(rm, np.zeros(3))
+    q = np.array([0.4, -0.7, 0.9, 0.3])
+    st.update(0.0, q, np.zeros(4))
+    R, t = body_pose(st, body)
+    V, _ = g.mesh_hull(body.shape.mesh, body.shape.scale)
+    ours = V @ R.T + t
+    J = st.data.oMi[rm.model.getJointId("j3")]
+    ref = (_verts() * scale) @ _rpy(*rpy).T + xyz
+    ref = ref @ np.asarray(J.rotation).T + np.asarray(J.translation)
+    ref = ref[ConvexHull(ref).vertices]
+    assert len(ours) == len(ref)
+    gap = np.linalg.norm(ours[:, None, :] - ref[None, :, :], axis=2)
+    assert gap.min(axis=1).max() < 1e-7 and gap.min(axis=0).max() < 1e-7
+
+
+def test_hull_penetration_signed_distance():
+    """Overlapping shapes: coal's EPA gives the signed distance (negative), the normal and the
+    witnesses, against independent references: a sphere whose centre is inside the hull is
+    -(its centre's distance to the nearest face plane) - r deep (scipy's hull equations) and
+    is pushed out along that face's outward normal m, so n (b to a) = -m, p_a - p_b = d n and
+    dd/dt_b = -n (central differences); a box overlapping the posed hull is as deep as the
+    smallest overlap over the separating axes (both hulls' face normals and the cross
+    products of their edges)."""
+    from scipy.spatial import ConvexHull
+
+    V = _verts()
+    H = ConvexHull(V)
+    hull = g.Shape("mesh", mesh=str(MESH))
+    rng = np.random.default_rng(8)
+    checked = 0
+    for _ in range(200):
+        c = rng.uniform(-1, 1, size=3) * np.array([0.03, 0.03, 0.19])
+        s = H.equations[:, :3] @ c + H.equations[:, 3]  # <= 0 inside: minus the distances to the face planes
+        if s.max() >= 0:
+            continue
+        k = int(np.argmax(s))
+        m = H.equations[k, :3]
+        other = np.linalg.norm(H.equations[:, :3] - m, axis=1) > 1e-9  # not the same plane (its triangles)
+        if s[k] - s[other].max() < 1e-5:  # (10 finite-difference steps)
+            continue  # two faces almost equally near: the push-out direction is not unique
+        r = 0.01
+        R = g._rotation_z_to(rng.normal(size=3))
+        t = rng.normal(size=3)
+        cw = R @ c + t
+        hit = g.pair_distance(hull, R, t, None, g.sphere(r), I3, cw, None)
+        assert hit.d == pytest.approx(s[k] - r, abs=1e-7)
+        assert hit.n == pytest.approx(-(R @ m), abs=1e-6)
+        assert hit.pa - hit.pb == pytest.approx(hit.d * hit.n, abs=1e-7)
+        e = 1e-6
+        fd = [(g.pair_distance(hull, R, t, None, g.sphere(r), I3, cw + e * u, None).d
+               - g.pair_distance(hull, R, t, None, g.sphere(r), I3, cw - e * u, None).d) / (2 * e) for u in I3]
+        assert np.array(fd) == pytest.approx(-hit.n, abs=1e-5)
+        checked += 1
+    assert checked > 50
+
+    edges = {tuple(sorted((s_[i], s_[(i + 1) % 3]))) for s_ in H.simplices for i in range(3)}
+    E = np.array([V[b] - V[a] for a, b in edges])
+    half = np.array([0.03, 0.05, 0.02])
+    C = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+    deep = 0
+    for _ in range(60):
+        R = g._rotation_z_to(rng.normal(size=3)) @ _rpy(0, 0, rng.uniform(0, 6.3))
+        t = rng.normal(size=3) * np.array([0.03, 0.03, 0.1])
+        A = V @ R.T + t
+        axes = [*(H.equations[:, :3] @ R.T), *I3]
+        for ed in E @ R.T:
+            for f in I3:
+                x = np.cross(ed, f)
+                if np.linalg.norm(x) > 1e-9:
+                    axes.append(x / np.linalg.norm(x))
+        U = np.array(axes)
+        U = np.vstack([U, -U])
+        depth = float(((C @ U.T).max(axis=0) - (A @ U.T).min(axis=0)).min())  # the least push of A out along u
+        if depth < 1e-4:
+            continue
+        hit = g.pair_distance(hull, R, t, None, g.box(2 * half), I3, np.zeros(3), None)
+        assert hit.d == pytest.approx(-depth, abs=1e-7)
+        deep += 1
+    assert deep > 20
