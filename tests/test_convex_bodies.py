@@ -204,6 +204,8 @@ def test_witness_switch_jumps_for_hulls_not_capsules(tmp_path):
     assert steps(caps).max() < 1e-12
     sc = steps(conv)
     assert sc.max() > 1e-3 and np.count_nonzero(sc > 1e-3) >= 2  # [m] jumps of n^T J_p, |dq| = 2 mrad
+    findings = " ".join((ROOT / "docs" / "findings.md").read_text().split())
+    assert f"hull's Jacobian jumps by up to {1e3 * sc.max():.1f} mm (|n^T J_p| entries) per 2 mrad" in findings
 
 
 def test_bad_geometry_key(tmp_path):
