@@ -281,3 +281,54 @@ def _row_cells(doc: str, prefix: str, k: int) -> list[str]:
     """The cells of the k-th table row starting with ``prefix`` (two tables share row names)."""
     lines = [ln for ln in doc.splitlines() if ln.startswith(prefix)]
     return [c.strip() for c in lines[k].strip().strip("|").split("|")]
+
+
+def test_findings_convex_smoothness_fresh():
+    """findings / README (Exact robot bodies): how fast the distance Jacobian changes along
+    arm4c_circle_convex's path for the hulls and the fitted capsules (both evaluated at the
+    run's states; |dJ| / |dq| per step), from a fresh run."""
+    import numpy as np
+    from scenario_runs import run
+
+    from nscli.scenario import load_scenario
+    from nscli.state import State
+
+    res, _ = run("arm4c_circle", **{"tasks.ball_avoidance.geometry": "convex"})
+    s = res.series
+    dq = np.linalg.norm(np.diff(s.q, axis=0), axis=1)
+    moving = dq > 0
+    active = (s.gate[1:, 0] > 0)[moving]
+    out = {}
+    for geo in ("convex", "primitives"):
+        sc = load_scenario(ROOT / "scenarios" / "arm4c_circle.yaml", {"tasks.ball_avoidance.geometry": geo})
+        (task,) = [t for t in sc.tasks if t.name == "ball_avoidance"]
+        st = State(sc.robot, np.array(sc.sim.gravity))
+        J = []
+        for q in s.q:
+            st.update(0.0, q, np.zeros_like(q))
+            J.append(task.evaluate(st).J[0].copy())
+        r = np.linalg.norm(np.diff(np.array(J), axis=0), axis=1)[moving] / dq[moving]
+        out[geo] = (g(2)(r.max()), fixed(2)(np.median(r[active])))
+    (hm, hmed), (cm, cmed) = out["convex"], out["primitives"]
+    text = " ".join(section("Exact robot bodies").split())
+    assert f"max |dJ|/|dq| {hm} m/rad vs {cm} for the capsules, median while active {hmed} vs {cmed})" in text
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"path max |dJ|/|dq| {hm} m/rad for the hulls vs {cm} for the fitted capsules" in readme
+
+
+def test_findings_convex_witness_jump_fresh():
+    """findings (Exact robot bodies): the step of panda_wall_convex/continuous's largest torque
+    change is a jump of the hull's witness across a face parallel to the wall, from a fresh run."""
+    import numpy as np
+    from scenario_runs import run
+
+    res, met = run("panda_wall", **{"robot.name": "panda_meshes", "tasks.wall_avoidance.geometry": "convex"})
+    s = res.series
+    (i,) = [k for k, t in enumerate(res.scenario.tasks) if t.name == "wall_avoidance"]
+    k = int(np.argmax(np.abs(np.diff(s.tau, axis=0)).max(axis=1)))  # the step k -> k + 1
+    assert np.abs(s.tau[k + 1] - s.tau[k]).max() == met["torque_jump_max"]
+    p0, p1 = s.points[k, i, 0], s.points[k + 1, i, 0]
+    text = " ".join(section("Exact robot bodies").split())
+    assert (f"at t = {s.t[k + 1]:.3f} s the witness jumps {1e3 * np.linalg.norm(p1 - p0):.0f} mm (y from "
+            f"{p0[1]:.3f} to {p1[1]:.3f} m) at activation {s.gate[k, i]:.2f}, a {g(2)(met['torque_jump_max'])} Nm "
+            "step under the continuous method") in text
