@@ -213,11 +213,14 @@ def test_findings_exact_bodies(label, run, meth, task):
 
 @pytest.mark.parametrize("kappa, readme_row, findings_row", [
     (0.0, "| kappa 0 (hard minimum) |", "| kappa 0 |"),
+    (0.0005, "| kappa 0.5 mm |", "| kappa 0.5 mm |"),
     (0.001, "| kappa 1 mm (default) |", "| kappa 1 mm (default) |"),
-    (0.005, "| kappa 5 mm |", "| kappa 5 mm |")])
+    (0.002, "| kappa 2 mm |", "| kappa 2 mm |"),
+    (0.005, "| kappa 5 mm |", "| kappa 5 mm |"),
+    (0.01, "| kappa 10 mm |", "| kappa 10 mm |")])
 def test_smoothing_table_fresh(kappa, readme_row, findings_row):
     """README / findings: `smoothing` re-examined on baxter_hands (sweeps/baxter_smoothing.yaml),
-    three of its rows from fresh runs; bias = max of true minimum - z while active."""
+    every row from fresh runs; bias = max of true minimum - z while active."""
     import numpy as np
     from scenario_runs import run
 
