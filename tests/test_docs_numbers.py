@@ -335,3 +335,51 @@ def test_findings_convex_witness_jump_fresh():
     assert (f"at t = {s.t[k + 1]:.3f} s the witness jumps {1e3 * np.linalg.norm(p1 - p0):.0f} mm (y from "
             f"{p0[1]:.3f} to {p1[1]:.3f} m) at activation {s.gate[k, i]:.2f}, a {g(2)(met['torque_jump_max'])} Nm "
             "step under the continuous method") in text
+
+
+def _baxter_far(y: float, kappa: float):
+    """baxter_hands with the right TCP's middle waypoint at y (findings: the issue's Baxter case)."""
+    import yaml
+    from scenario_runs import run
+
+    raw = yaml.safe_load((ROOT / "scenarios" / "baxter_hands.yaml").read_text())
+    (tcp,) = [t for t in raw["tasks"] if t["name"] == "right_tcp"]
+    wps = tcp["trajectory"]["waypoints"]
+    wps[1]["value"][1] = y
+    return run("baxter_hands", **{"tasks.right_tcp.trajectory.waypoints": wps, "tasks.hands.smoothing": kappa})
+
+
+def test_findings_baxter_far_fresh():
+    """findings (the issue's Baxter case re-examined): driven to y = 0.55 and 0.40 m the
+    largest steps are not the self-collision level's (it is inactive there), from fresh runs."""
+    import numpy as np
+
+    text = " ".join(FINDINGS.split())
+    jumps = []
+    for kappa in (0.0, 0.001, 0.005):
+        res, met = _baxter_far(0.55, kappa)
+        jumps.append(met["torque_jump_max"])
+        if kappa == 0.001:
+            s, rob = res.series, res.scenario.robot
+            dtau = np.abs(np.diff(s.tau, axis=0))
+            k = int(np.argmax(dtau.max(axis=1)))
+            lv = np.abs(np.diff(s.tau_levels, axis=0))[k].max(axis=1)  # each level's step there
+            assert s.gate[k + 1, 0] == 0.0
+            assert (f"the largest step ({met['torque_jump_max']:.1f} Nm on {rob.joint_names[int(np.argmax(dtau[k]))]} "
+                    f"at t = {s.t[k + 1]:.3f} s) is in the posture level's torque ({lv[2]:.1f} Nm) while the "
+                    f"self-collision constraint is inactive (activation 0, distance {s.distance[k + 1, 0]:.3f} m)") in text
+            assert f"of the {met['torque_rate_violations']} violating steps" in text
+    assert f"gives {min(jumps):.0f}-{max(jumps):.0f} Nm for every smoothing" in text
+    own = []
+    for kappa in (0.0, 0.001, 0.005):
+        res, met = _baxter_far(0.40, kappa)
+        s = res.series
+        own.append(float(np.abs(np.diff(s.tau_levels[:, 0, :], axis=0)).max()))
+        if kappa == 0.001:
+            k = int(np.argmax(np.abs(np.diff(s.tau, axis=0)).max(axis=1)))
+            tcp = float(np.abs(np.diff(s.tau_levels[:, 1, :], axis=0))[k].max())
+            assert s.gate[k + 1, 0] == 0.0
+            assert (f"y = 0.40 m: {met['torque_jump_max']:.1f} Nm (the right TCP level, {tcp:.1f} Nm, at "
+                    f"t = {s.t[k + 1]:.3f} s, joints at their limits, torque saturated), "
+                    f"{met['torque_rate_violations']} violations") in text
+    assert f"(its largest: {own[0]:.1f} / {own[1]:.1f} / {own[2]:.1f} Nm for kappa = 0 / 1 / 5 mm at y = 0.40)" in text
