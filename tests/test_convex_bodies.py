@@ -344,3 +344,12 @@ def test_hull_penetration_signed_distance():
         assert hit.d == pytest.approx(-depth, abs=1e-7)
         deep += 1
     assert deep > 20
+
+
+def test_mcap_draws_a_scaled_convex_body_scaled():
+    """The MCAP scene draws a `geometry: convex` body's mesh with the URDF's mesh scale."""
+    from nscli.recording.foxglove import shape_primitives
+
+    at = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+    (model,) = shape_primitives(g.Shape("mesh", mesh=str(MESH), scale=(1.5, 0.5, 2.0)), at, {})["models"]
+    assert model["scale"] == {"x": 1.5, "y": 0.5, "z": 2.0}

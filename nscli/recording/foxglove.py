@@ -193,7 +193,7 @@ def shape_primitives(shape, at: dict, color: dict) -> dict:
                                  "bottom_scale": 1.0, "top_scale": 1.0, "color": color}]
         return out
     if kind == "mesh" and getattr(shape, "mesh", None):
-        model = mesh_model(Path(shape.mesh), pm, (1.0, 1.0, 1.0), color)
+        model = mesh_model(Path(shape.mesh), pm, tuple(getattr(shape, "scale", (1.0, 1.0, 1.0))), color)
         return {"models": [model]} if model else {}
     return {}
 
