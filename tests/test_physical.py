@@ -181,7 +181,7 @@ def test_every_obstacle_shape_stops_the_robot_at_its_surface(tmp_path, kind):
     sc = _load(tmp_path, _scenario(tmp_path, [_wall(True, kind=kind, **extra)], [_joint_pull(WALL)], duration=1.5))
     q = simulate(sc).series.q[:, 0]
     assert _penetration(q).max() < 1e-3
-    assert q[-1] == pytest.approx(WALL - RADIUS, abs=1e-3)
+    assert q[-1] == pytest.approx(WALL - RADIUS, abs=1e-4)  # a mesh stopped it 1 mm early (the hull's margin)
 
 
 def test_a_moving_physical_obstacle_pushes_the_robot(tmp_path):
@@ -253,6 +253,17 @@ def test_c_physical_must_be_a_boolean(tmp_path, value):
         assert "world[0].physical" in msg
     else:
         assert "world[0].physical" in msg and "true" in msg and "false" in msg
+
+
+def test_c_a_physical_obstacle_name_has_no_dot(tmp_path):
+    """A physical obstacle's name is a key of its metrics and columns: 'table.top' made
+    obstacles.table.top.contact_steps, which a suite expectation could not name (read as
+    obstacle 'table', metric 'top...'). Refused; a virtual obstacle's name is free."""
+    doc = _scenario(tmp_path, [_wall(True, name="wall.top")], [_joint_pull(0.1)])
+    msg = _error(tmp_path, doc)
+    assert "world[0].name" in msg and "'wall.top'" in msg
+    doc["world"][0]["physical"] = False
+    _load(tmp_path, doc)
 
 
 def test_c_a_robot_without_collision_geometry_cannot_touch(tmp_path):
