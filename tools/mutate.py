@@ -48,6 +48,8 @@ SELECTIONS: dict[str, list[str]] = {
     "check": ["tests/test_exit_codes.py", "tests/test_check.py"],
     "sweep": ["tests/test_exit_codes.py", "tests/test_sweep.py"],
     "determinism": ["tests/test_determinism.py", "tests/test_cli.py::test_deterministic_bitwise"],
+    "peers": ["tests/test_peer_methods.py"],
+    "trajectory": ["tests/test_trajectory.py"],
 }
 
 
@@ -157,16 +159,25 @@ MUTANTS: list[Mutant] = [
            'x = float(z[i] if quantity == "activation" else gate[i])', "schedule",
            "trigger reads z for activation and vice versa"),
     # exit codes
-    Mutant("X1", "nscli/check.py", "        if self.baseline_problems:\n            return 1\n"
+    Mutant("X1", "nscli/check/report.py", "        if self.baseline_problems:\n            return 1\n"
            "        if any(r.status == \"regressed\" for r in self.runs):\n            return EXIT_REGRESSION\n",
            "        if any(r.status == \"regressed\" for r in self.runs):\n            return EXIT_REGRESSION\n"
            "        if self.baseline_problems:\n            return 1\n", "check",
            "check returns 4 before 1"),
-    Mutant("X2", "nscli/check.py", 'or any(e.status == "broken" for e in exps):',
+    Mutant("X2", "nscli/check/compare.py", 'or any(e.status == "broken" for e in exps):',
            'or (not update and any(e.status == "broken" for e in exps)):', "check",
            "check --update ignores broken expectations"),
-    Mutant("X3", "nscli/check.py", "        if self.failed:\n            return EXIT_FAILED_RUN\n", "", "check",
+    Mutant("X3", "nscli/check/report.py", "        if self.failed:\n            return EXIT_FAILED_RUN\n", "", "check",
            "check: a run that could not run is not 5"),
+    Mutant("Q1", "nscli/projectors/qp.py", "du = R[0] * (res[0] / (s2 + rho))", "du = R[0] * (res[0] / s2)", "peers",
+           "hqp closed form: one row as the rho -> 0 limit (not the level QP's regularized optimum)"),
+    Mutant("Q2", "nscli/projectors/qp.py", "du = Vt.T @ ((U.T @ res) * (S / (S * S + rho)))",
+           "du = Vt.T @ ((U.T @ res) / S)", "peers",
+           "hqp closed form: several rows as the rho -> 0 limit"),
+    Mutant("Q3", "nscli/metrics.py", 'split = res.info.get("splits_torque", True)', "split = True", "peers",
+           "the torque split's metrics reported (as 0) for a method that does not split"),
+    Mutant("J1", "nscli/trajectory.py", "w += cd[j] * (P @ omega[j])", "w += cd[j] * omega[j]", "trajectory",
+           "SO(3) spline: angular velocity without the rotation of the segments before"),
     Mutant("W1", "nscli/cli/sweep.py", "raise SystemExit(EXIT_DIVERGED)", "raise SystemExit(0)", "sweep",
            "sweep exits 0 when a run diverged"),
     # determinism
