@@ -213,11 +213,14 @@ def test_findings_exact_bodies(label, run, meth, task):
 
 @pytest.mark.parametrize("kappa, readme_row, findings_row", [
     (0.0, "| kappa 0 (hard minimum) |", "| kappa 0 |"),
+    (0.0005, "| kappa 0.5 mm |", "| kappa 0.5 mm |"),
     (0.001, "| kappa 1 mm (default) |", "| kappa 1 mm (default) |"),
-    (0.005, "| kappa 5 mm |", "| kappa 5 mm |")])
+    (0.002, "| kappa 2 mm |", "| kappa 2 mm |"),
+    (0.005, "| kappa 5 mm |", "| kappa 5 mm |"),
+    (0.01, "| kappa 10 mm |", "| kappa 10 mm |")])
 def test_smoothing_table_fresh(kappa, readme_row, findings_row):
     """README / findings: `smoothing` re-examined on baxter_hands (sweeps/baxter_smoothing.yaml),
-    three of its rows from fresh runs; bias = max of true minimum - z while active."""
+    every row from fresh runs; bias = max of true minimum - z while active."""
     import numpy as np
     from scenario_runs import run
 
@@ -281,3 +284,102 @@ def _row_cells(doc: str, prefix: str, k: int) -> list[str]:
     """The cells of the k-th table row starting with ``prefix`` (two tables share row names)."""
     lines = [ln for ln in doc.splitlines() if ln.startswith(prefix)]
     return [c.strip() for c in lines[k].strip().strip("|").split("|")]
+
+
+def test_findings_convex_smoothness_fresh():
+    """findings / README (Exact robot bodies): how fast the distance Jacobian changes along
+    arm4c_circle_convex's path for the hulls and the fitted capsules (both evaluated at the
+    run's states; |dJ| / |dq| per step), from a fresh run."""
+    import numpy as np
+    from scenario_runs import run
+
+    from nscli.scenario import load_scenario
+    from nscli.state import State
+
+    res, _ = run("arm4c_circle", **{"tasks.ball_avoidance.geometry": "convex"})
+    s = res.series
+    dq = np.linalg.norm(np.diff(s.q, axis=0), axis=1)
+    moving = dq > 0
+    active = (s.gate[1:, 0] > 0)[moving]
+    out = {}
+    for geo in ("convex", "primitives"):
+        sc = load_scenario(ROOT / "scenarios" / "arm4c_circle.yaml", {"tasks.ball_avoidance.geometry": geo})
+        (task,) = [t for t in sc.tasks if t.name == "ball_avoidance"]
+        st = State(sc.robot, np.array(sc.sim.gravity))
+        J = []
+        for q in s.q:
+            st.update(0.0, q, np.zeros_like(q))
+            J.append(task.evaluate(st).J[0].copy())
+        r = np.linalg.norm(np.diff(np.array(J), axis=0), axis=1)[moving] / dq[moving]
+        out[geo] = (g(2)(r.max()), fixed(2)(np.median(r[active])))
+    (hm, hmed), (cm, cmed) = out["convex"], out["primitives"]
+    text = " ".join(section("Exact robot bodies").split())
+    assert f"max |dJ|/|dq| {hm} m/rad vs {cm} for the capsules, median while active {hmed} vs {cmed})" in text
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"path max |dJ|/|dq| {hm} m/rad for the hulls vs {cm} for the fitted capsules" in readme
+
+
+def test_findings_convex_witness_jump_fresh():
+    """findings (Exact robot bodies): the step of panda_wall_convex/continuous's largest torque
+    change is a jump of the hull's witness across a face parallel to the wall, from a fresh run."""
+    import numpy as np
+    from scenario_runs import run
+
+    res, met = run("panda_wall", **{"robot.name": "panda_meshes", "tasks.wall_avoidance.geometry": "convex"})
+    s = res.series
+    (i,) = [k for k, t in enumerate(res.scenario.tasks) if t.name == "wall_avoidance"]
+    k = int(np.argmax(np.abs(np.diff(s.tau, axis=0)).max(axis=1)))  # the step k -> k + 1
+    assert np.abs(s.tau[k + 1] - s.tau[k]).max() == met["torque_jump_max"]
+    p0, p1 = s.points[k, i, 0], s.points[k + 1, i, 0]
+    text = " ".join(section("Exact robot bodies").split())
+    assert (f"at t = {s.t[k + 1]:.3f} s the witness jumps {1e3 * np.linalg.norm(p1 - p0):.0f} mm (y from "
+            f"{p0[1]:.3f} to {p1[1]:.3f} m) at activation {s.gate[k, i]:.2f}, a {g(2)(met['torque_jump_max'])} Nm "
+            "step under the continuous method") in text
+
+
+def _baxter_far(y: float, kappa: float):
+    """baxter_hands with the right TCP's middle waypoint at y (findings: the issue's Baxter case)."""
+    import yaml
+    from scenario_runs import run
+
+    raw = yaml.safe_load((ROOT / "scenarios" / "baxter_hands.yaml").read_text())
+    (tcp,) = [t for t in raw["tasks"] if t["name"] == "right_tcp"]
+    wps = tcp["trajectory"]["waypoints"]
+    wps[1]["value"][1] = y
+    return run("baxter_hands", **{"tasks.right_tcp.trajectory.waypoints": wps, "tasks.hands.smoothing": kappa})
+
+
+def test_findings_baxter_far_fresh():
+    """findings (the issue's Baxter case re-examined): driven to y = 0.55 and 0.40 m the
+    largest steps are not the self-collision level's (it is inactive there), from fresh runs."""
+    import numpy as np
+
+    text = " ".join(FINDINGS.split())
+    jumps = []
+    for kappa in (0.0, 0.001, 0.005):
+        res, met = _baxter_far(0.55, kappa)
+        jumps.append(met["torque_jump_max"])
+        if kappa == 0.001:
+            s, rob = res.series, res.scenario.robot
+            dtau = np.abs(np.diff(s.tau, axis=0))
+            k = int(np.argmax(dtau.max(axis=1)))
+            lv = np.abs(np.diff(s.tau_levels, axis=0))[k].max(axis=1)  # each level's step there
+            assert s.gate[k + 1, 0] == 0.0
+            assert (f"the largest step ({met['torque_jump_max']:.1f} Nm on {rob.joint_names[int(np.argmax(dtau[k]))]} "
+                    f"at t = {s.t[k + 1]:.3f} s) is in the posture level's torque ({lv[2]:.1f} Nm) while the "
+                    f"self-collision constraint is inactive (activation 0, distance {s.distance[k + 1, 0]:.3f} m)") in text
+            assert f"of the {met['torque_rate_violations']} violating steps" in text
+    assert f"gives {min(jumps):.0f}-{max(jumps):.0f} Nm for every smoothing" in text
+    own = []
+    for kappa in (0.0, 0.001, 0.005):
+        res, met = _baxter_far(0.40, kappa)
+        s = res.series
+        own.append(float(np.abs(np.diff(s.tau_levels[:, 0, :], axis=0)).max()))
+        if kappa == 0.001:
+            k = int(np.argmax(np.abs(np.diff(s.tau, axis=0)).max(axis=1)))
+            tcp = float(np.abs(np.diff(s.tau_levels[:, 1, :], axis=0))[k].max())
+            assert s.gate[k + 1, 0] == 0.0
+            assert (f"y = 0.40 m: {met['torque_jump_max']:.1f} Nm (the right TCP level, {tcp:.1f} Nm, at "
+                    f"t = {s.t[k + 1]:.3f} s, joints at their limits, torque saturated), "
+                    f"{met['torque_rate_violations']} violations") in text
+    assert f"(its largest: {own[0]:.1f} / {own[1]:.1f} / {own[2]:.1f} Nm for kappa = 0 / 1 / 5 mm at y = 0.40)" in text
