@@ -80,6 +80,19 @@ def test_pool_leaves_no_temporary_folder(tmp_path, kernels):
     assert not list(tmp.glob("nscli-urdf-*"))
 
 
+def test_forkserver_preload_survives_ctrl_c():
+    """A Ctrl-C at the terminal reaches the whole process group, the forkserver too; while it
+    preloads (imports and warm-up: ~1.3 s, ~30 s on a cold numba cache) it ignores it (the
+    driver handles it), instead of dying with a traceback on the user's terminal. Its
+    handler is back afterwards (the forkserver's children restore it)."""
+    code = ("import os, signal\nimport nscli.jobs.worker as w\n"
+            "w.warm_up = lambda: os.kill(os.getpid(), signal.SIGINT)\n"  # a Ctrl-C during the warm-up
+            "import nscli.jobs.preload\n"
+            "print('alive', signal.getsignal(signal.SIGINT) is signal.default_int_handler)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.split() == ["alive", "True"], out.stdout + out.stderr[-2000:]
+
+
 def _session(sid: int) -> list[int]:
     """Live processes of session ``sid`` (zombies excluded): the driver and all it started."""
     pids = []

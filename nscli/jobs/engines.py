@@ -22,9 +22,9 @@ from .job import Job, Lost, Outcome, execute
 
 Result = tuple[Job, "Outcome | Lost"]
 
-#: imported once in the forkserver, so that forked workers start with them loaded; the last
-#: runs the warm-up there (:mod:`nscli.jobs.preload`: the compiled kernels loaded once, not per worker)
-PRELOAD = ["nscli.jobs", "nscli.runner", "nscli.scenario", "nscli.results", "nscli.jobs.preload"]
+#: imported once in the forkserver: :mod:`nscli.jobs.preload` imports the simulation modules and
+#: runs the warm-up there (the compiled kernels loaded once, not per worker), with Ctrl-C ignored
+PRELOAD = ["nscli.jobs.preload"]
 
 
 class EngineError(NscliError):
