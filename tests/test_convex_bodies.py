@@ -353,3 +353,18 @@ def test_mcap_draws_a_scaled_convex_body_scaled():
     at = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
     (model,) = shape_primitives(g.Shape("mesh", mesh=str(MESH), scale=(1.5, 0.5, 2.0)), at, {})["models"]
     assert model["scale"] == {"x": 1.5, "y": 0.5, "z": 2.0}
+
+
+def test_convex_with_a_missing_mesh_file(tmp_path):
+    """A <collision> mesh that does not exist: one error naming the key, the URDF and the file."""
+    text = (ROOT / "robots" / "arm4c.urdf").read_text().replace("meshes/arm4c_link3.obj", "meshes/missing_link3.obj")
+    (tmp_path / "meshes").symlink_to(ROOT / "robots" / "meshes")
+    (tmp_path / "arm4c_missing.urdf").write_text(text)
+    raw = yaml.safe_load((ROOT / "scenarios" / "arm4c_circle.yaml").read_text())
+    raw["robot"]["urdf"] = "arm4c_missing.urdf"
+    raw["tasks"][0]["geometry"] = "convex"
+    p = tmp_path / "s.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    r = CliRunner().invoke(main, ["validate", str(p)])
+    assert r.exit_code != 0 and "Traceback" not in r.output, r.output
+    assert all(w in r.output for w in ("tasks[0].geometry", "arm4c_missing.urdf", "missing_link3.obj")), r.output
