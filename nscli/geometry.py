@@ -290,8 +290,20 @@ def mesh_convex(path: str | None, scale: tuple[float, float, float]):
     if path is None:
         raise ValueError("mesh shape without a file")
     bvh = coal.MeshLoader().load(str(path), np.array(scale, dtype=float))
+    solid_points(np.array(bvh.vertices(), dtype=float).reshape(-1, 3))
     bvh.buildConvexHull(True, "Qt")
     return bvh.convex
+
+
+def solid_points(V: np.ndarray, rel: float = 1e-9) -> None:
+    """Refuse vertices without a solid hull (fewer than 4, or all on a plane or a line: their
+    spread across the thinnest direction below ``rel`` of the widest). qhull through coal
+    does not raise on such input: it crashes the process (segmentation fault)."""
+    if len(V) < 4:
+        raise ValueError(f"the mesh has {len(V)} vertices; a solid needs at least 4")
+    sv = np.linalg.svd(V - V.mean(axis=0), compute_uv=False)
+    if not sv[0] > 0.0 or sv[2] <= rel * sv[0]:
+        raise ValueError("flat: its vertices lie on a plane or a line")
 
 
 @lru_cache(maxsize=128)

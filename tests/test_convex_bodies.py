@@ -368,3 +368,32 @@ def test_convex_with_a_missing_mesh_file(tmp_path):
     r = CliRunner().invoke(main, ["validate", str(p)])
     assert r.exit_code != 0 and "Traceback" not in r.output, r.output
     assert all(w in r.output for w in ("tasks[0].geometry", "arm4c_missing.urdf", "missing_link3.obj")), r.output
+
+
+def test_flat_mesh_is_refused_not_a_crash(tmp_path):
+    """A flat collision mesh (a plate: its vertices span a plane) has no solid hull; qhull through
+    coal crashed the process (segmentation fault in validate). Now: one error naming the key
+    and the file, for a robot body (`geometry: convex`) and for a mesh obstacle."""
+    import subprocess
+    import sys
+
+    (tmp_path / "meshes").mkdir()
+    for f in (ROOT / "robots" / "meshes").glob("*.obj"):
+        (tmp_path / "meshes" / f.name).symlink_to(f)
+    (tmp_path / "meshes" / "plate.obj").write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nf 1 2 3\nf 2 4 3\n")
+    text = (ROOT / "robots" / "arm4c.urdf").read_text().replace("meshes/arm4c_link3.obj", "meshes/plate.obj")
+    (tmp_path / "arm4c_plate.urdf").write_text(text)
+    raw = yaml.safe_load((ROOT / "scenarios" / "arm4c_circle.yaml").read_text())
+    body = dict(raw, robot=dict(raw["robot"], urdf="arm4c_plate.urdf"))
+    body["tasks"] = [dict(raw["tasks"][0], geometry="convex")] + raw["tasks"][1:]
+    obstacle = dict(raw, robot=dict(raw["robot"], urdf=str(ROOT / "robots" / "arm4c.urdf")))
+    obstacle["world"] = [{"name": "ball", "kind": "mesh", "file": "meshes/plate.obj", "position": [0.45, 0.22, 0.8]}]
+    for case, doc, words in (("body", body, ("tasks[0].geometry", "link3", "plate.obj", "flat")),
+                             ("obstacle", obstacle, ("world[0].file", "plate.obj", "flat"))):
+        p = tmp_path / f"{case}.yaml"
+        p.write_text(yaml.safe_dump(doc))
+        r = subprocess.run([sys.executable, "-c", "from nscli.cli import main; main()", "validate", str(p)],
+                           capture_output=True, text=True, timeout=120)
+        out = r.stdout + r.stderr
+        assert r.returncode == 1 and "Traceback" not in out, (case, r.returncode, out)
+        assert all(w in out for w in words), (case, out)
