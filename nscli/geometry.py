@@ -295,10 +295,12 @@ def mesh_convex(path: str | None, scale: tuple[float, float, float]):
     return bvh.convex
 
 
-def solid_points(V: np.ndarray, rel: float = 1e-9) -> None:
+def solid_points(V: np.ndarray, rel: float = 1e-6) -> None:
     """Refuse vertices without a solid hull (fewer than 4, or all on a plane or a line: their
     spread across the thinnest direction below ``rel`` of the widest). qhull through coal
-    does not raise on such input: it crashes the process (segmentation fault)."""
+    does not raise on such input: it crashes the process (segmentation fault; measured on a
+    0.1 m plate with one corner raised 1e-9 m, singular value ratio ~5e-9; 1e-8 m works).
+    Below 1e-6 the thickness is at the float32 vertices' rounding anyway."""
     if len(V) < 4:
         raise ValueError(f"the mesh has {len(V)} vertices; a solid needs at least 4")
     sv = np.linalg.svd(V - V.mean(axis=0), compute_uv=False)
