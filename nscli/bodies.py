@@ -8,7 +8,6 @@ convex hulls (a distance constraint's ``geometry: convex``).
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -75,13 +74,8 @@ def convex_bodies(rm: RobotModel) -> list[Body]:
         elif isinstance(gm, coal.Box):
             shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
         elif go.meshPath and hasattr(gm, "vertices") and gm.num_vertices > 0:
+            # its hull is built (and a mesh without one refused) for the links a constraint names
             shape = g.Shape("mesh", mesh=str(go.meshPath), scale=tuple(float(x) for x in go.meshScale))
-            try:
-                if len(g.mesh_hull(shape.mesh, shape.scale)[0]) < 4:
-                    raise ValueError("fewer than 4 hull points")
-            except Exception as exc:
-                raise RobotError(f"{rm.spec.urdf.name}: the collision mesh of {link!r} ({Path(str(go.meshPath)).name}) "
-                                 f"has no convex hull: {short(str(exc), 200)}") from exc
         else:
             continue
         out.append(Body(go.name, link, go.parentJoint, go.placement, shape))

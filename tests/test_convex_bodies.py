@@ -373,7 +373,8 @@ def test_convex_with_a_missing_mesh_file(tmp_path):
 def test_flat_mesh_is_refused_not_a_crash(tmp_path):
     """A flat collision mesh (a plate: its vertices span a plane) has no solid hull; qhull through
     coal crashed the process (segmentation fault in validate). Now: one error naming the key
-    and the file, for a robot body (`geometry: convex`) and for a mesh obstacle."""
+    and the file, for a robot body (`geometry: convex`, only on a link the constraint names)
+    and for a mesh obstacle."""
     import subprocess
     import sys
 
@@ -388,7 +389,7 @@ def test_flat_mesh_is_refused_not_a_crash(tmp_path):
     body["tasks"] = [dict(raw["tasks"][0], geometry="convex")] + raw["tasks"][1:]
     obstacle = dict(raw, robot=dict(raw["robot"], urdf=str(ROOT / "robots" / "arm4c.urdf")))
     obstacle["world"] = [{"name": "ball", "kind": "mesh", "file": "meshes/plate.obj", "position": [0.45, 0.22, 0.8]}]
-    for case, doc, words in (("body", body, ("tasks[0].geometry", "link3", "plate.obj", "flat")),
+    for case, doc, words in (("body", body, ("tasks[0].links[0]", "link3", "plate.obj", "arm4c_plate.urdf", "flat")),
                              ("obstacle", obstacle, ("world[0].file", "plate.obj", "flat"))):
         p = tmp_path / f"{case}.yaml"
         p.write_text(yaml.safe_dump(doc))
@@ -397,3 +398,9 @@ def test_flat_mesh_is_refused_not_a_crash(tmp_path):
         out = r.stdout + r.stderr
         assert r.returncode == 1 and "Traceback" not in out, (case, r.returncode, out)
         assert all(w in out for w in words), (case, out)
+    other = dict(body)  # the flat mesh on a link the constraint does not name: no hull needed
+    other["tasks"] = [dict(body["tasks"][0], links=["link4"])] + body["tasks"][1:]
+    p = tmp_path / "other.yaml"
+    p.write_text(yaml.safe_dump(other))
+    r = CliRunner().invoke(main, ["validate", str(p)])
+    assert r.exit_code == 0, r.output

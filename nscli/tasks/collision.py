@@ -29,12 +29,23 @@ buffers (views of ``data.oMi``, obstacle rows, support masks) are its data
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 
 from ..bodies import Body
-from ..errors import NscliError, did_you_mean
-from ..geometry import Blend, FclObject, blend, capsule_box_features, capsules_box_batch, pair_blend, pair_distance
+from ..errors import NscliError, did_you_mean, short
+from ..geometry import (
+    Blend,
+    FclObject,
+    blend,
+    capsule_box_features,
+    capsules_box_batch,
+    mesh_hull,
+    pair_blend,
+    pair_distance,
+)
 from ..kernels import lazy
 from ..state import State
 from ..world import Obstacle
@@ -403,6 +414,13 @@ def bodies_on(node: dict, key: str, ctx: Context) -> list[Body]:
             rd.fail(f"{path}.{key}[{j}]", f"{ln!r} has no {what} in {robot.name}"
                     + (" (`geometry: convex` uses the URDF's <collision> elements)" if geometry == "convex" else "")
                     + f"; {did_you_mean(str(ln), with_bodies or ['<none>'])}")
+        for b in bs:
+            if b.shape.kind == "mesh":
+                try:
+                    mesh_hull(b.shape.mesh, b.shape.scale)
+                except Exception as exc:  # coal/assimp/qhull, or a flat mesh (geometry.solid_points)
+                    rd.fail(f"{path}.{key}[{j}]", f"the collision mesh of {ln!r} ({Path(str(b.shape.mesh)).name}) in "
+                            f"{robot.spec.urdf.name} has no convex hull for `geometry: convex`: {short(str(exc), 200)}")
         out += bs
     return out
 
