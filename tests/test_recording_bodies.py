@@ -124,3 +124,71 @@ def test_self_collision_bodies_of_both_sides_are_recorded(tmp_path):
     want = {b.name for b in sc.robot.bodies if b.link in links}
     got = {k.split("/")[4] for k in ents if k.startswith("/continuous/collision_bodies/")}
     assert got == want
+
+
+def test_convex_bodies_are_recorded_as_their_hulls(tmp_path):
+    """arm4c with `geometry: convex` (its collision origins rotated here): link3 and link4
+    are recorded as the convex hulls of their URDF meshes (rerun Mesh3D), and, composed with the recorded joint transforms,
+    every hull vertex sits where Pinocchio's own placement of the URDF collision object
+    (updateGeometryPlacements of buildGeomFromUrdf, not nscli's body code) puts the hull's
+    point at the recorded q."""
+    import pinocchio as pin
+
+    from nscli.geometry import mesh_convex
+    from nscli.scenario import load_scenario
+
+    import shutil
+
+    robots = tmp_path / "robots"  # arm4c with link3's and link4's collision origins rotated
+    shutil.copytree(SCEN.parent / "robots" / "meshes", robots / "meshes")
+    text = (SCEN.parent / "robots" / "arm4c.urdf").read_text()
+    c = "<collision>"
+    for old, new in ((c + '<origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>',
+                      c + '<origin xyz="0.01 0 0.2" rpy="0.3 0.2 0.1"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>'),
+                     (c + '<origin xyz="0 0 0.05"/><geometry><mesh filename="meshes/arm4c_link4.obj"/>',
+                      c + '<origin xyz="0 0 0.05" rpy="0 0.4 -0.2"/><geometry><mesh filename="meshes/arm4c_link4.obj"/>')):
+        assert text.count(old) == 1
+        text = text.replace(old, new)
+    urdf = robots / "arm4c.urdf"
+    urdf.write_text(text)
+    doc = yaml.safe_load((SCEN / "arm4c_circle.yaml").read_text())
+    doc["tasks"][0]["geometry"] = "convex"
+    doc["robot"]["urdf"] = str(urdf)
+    f = tmp_path / "arm4c_convex.yaml"
+    f.write_text(yaml.safe_dump(doc, sort_keys=False))
+    r = invoke("run", f, "--out", tmp_path, "--duration", 0.05, "--rerun")
+    assert r.exit_code == 0, r.output
+    d = tmp_path / doc["name"] / "continuous"
+    ents = read_rrd(d / "recording.rrd")
+    ts = pd.read_parquet(d / "timeseries.parquet")
+    m = "continuous"
+    bodies = {k: v["static"] for k, v in ents.items() if k.startswith(f"/{m}/collision_bodies/")}
+    assert {k.split("/")[3] for k in bodies} == {"link3", "link4"}
+    assert all("Mesh3D:vertex_positions" in st for st in bodies.values())
+    sc = load_scenario(f)
+    rm = sc.robot
+    geom = pin.buildGeomFromUrdf(rm.model, str(urdf), pin.COLLISION, package_dirs=[str(robots)])
+    gdata = geom.createData()
+    data = rm.model.createData()
+    chain = {"link3": ["j1", "j2", "j3"], "link4": ["j1", "j2", "j3", "j4"]}
+    k = len(ts) - 1
+    q = ts[[f"q.{j}" for j in rm.joint_names]].to_numpy()[k]
+    pin.forwardKinematics(rm.model, data, rm.to_pin(q))
+    pin.updateGeometryPlacements(rm.model, data, geom, gdata)
+    checked = 0
+    for path, st in bodies.items():
+        link = path.split("/")[3]
+        go = next(i for i, g in enumerate(geom.geometryObjects) if rm.model.frames[g.parentFrame].name == link)
+        obj = geom.geometryObjects[go]
+        hull = np.asarray(mesh_convex(obj.meshPath, tuple(obj.meshScale)).points(), dtype=float)
+        oMg = gdata.oMg[go]
+        want = hull @ np.asarray(oMg.rotation).T + np.asarray(oMg.translation)
+        T = np.eye(4)
+        for j in chain[link]:
+            e = ents[f"/{m}/joints/{j}"]
+            T = T @ _pose(e["Transform3D:translation"][k][0], e["Transform3D:quaternion"][k][0])
+        V = np.asarray(st["Mesh3D:vertex_positions"], dtype=float).reshape(-1, 3)
+        got = V @ T[:3, :3].T + T[:3, 3]
+        np.testing.assert_allclose(got, want, atol=1e-6)
+        checked += 1
+    assert checked == 2

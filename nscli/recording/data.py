@@ -200,9 +200,25 @@ def _contacts(sc, force) -> dict[str, np.ndarray] | None:
     return {ob.name: force[:, i] for i, ob in enumerate(phys)}
 
 
-def body_placements(robot) -> list[tuple[str, object, object]]:
+def constraint_bodies(sc) -> list:
+    """The bodies the scenario's distance constraints use (their ``bodies`` and ``pairs``),
+    once each in the order met: the robot's primitives, or the URDF geometry (meshes as
+    hulls) of a ``geometry: convex`` constraint."""
+    out, seen = [], set()
+    for task in sc.tasks:
+        group = list(getattr(task, "bodies", None) or [])
+        for pair in getattr(task, "pairs", None) or []:
+            group += list(pair)
+        for b in group:
+            if id(b) not in seen:
+                seen.add(id(b))
+                out.append(b)
+    return out
+
+
+def body_placements(robot, bodies=None) -> list[tuple[str, object, object]]:
     """(link, body, pose of the body's shape frame in the link's frame, a pinocchio.SE3) of every
-    collision body of the controller (:attr:`nscli.robot.RobotModel.bodies`).
+    collision body of the controller (:attr:`nscli.robot.RobotModel.bodies`), or of ``bodies``.
 
     A body's placement is given in its joint's frame; the link's frame is the URDF link the
     viewers attach geometry to (the same joint carries both, so the pose is constant)."""
@@ -210,7 +226,7 @@ def body_placements(robot) -> list[tuple[str, object, object]]:
 
     m = robot.model
     out = []
-    for body in getattr(robot, "bodies", []) or []:
+    for body in (getattr(robot, "bodies", []) or []) if bodies is None else bodies:
         fr = m.frames[m.getFrameId(body.link)]
         rel = pin.SE3(fr.placement).inverse() * pin.SE3(body.R, body.t) if fr.parentJoint == body.joint \
             else pin.SE3(body.R, body.t)

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import RunData, body_placements, flatten, obstacles_of
+from .data import RunData, body_placements, constraint_bodies, flatten, obstacles_of
 
 TIMELINE = "sim_time"
 METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
@@ -158,12 +158,11 @@ class _Writer:
                              columns=joint.compute_transform_columns(values.tolist(), clamp=False))
 
     def collision_bodies(self) -> None:
-        """The bodies the collision / self_collision constraints use, each in its link's frame."""
+        """The bodies the collision / self_collision constraints use, each in its link's frame
+        (those of a ``geometry: convex`` constraint as its hulls and URDF primitives)."""
         rr, rec, m = self.rr, self.rec, self.m
-        used = used_bodies(self.run.scenario)
-        for link, body, rel in body_placements(self.run.scenario.robot):
-            if id(body) not in used:
-                continue
+        sc = self.run.scenario
+        for link, body, rel in body_placements(sc.robot, constraint_bodies(sc)):
             arch = _shape_archetype(rr, body.shape, np.asarray(rel.rotation), np.asarray(rel.translation), BODY_COLOR)
             if arch is None:
                 continue
@@ -308,20 +307,10 @@ def _rot_quat(R: np.ndarray) -> list[float]:
     return [float(x) for x in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
 
 
-def used_bodies(sc) -> set[int]:
-    """ids of the robot bodies the scenario's distance constraints use (``bodies``, ``pairs``)."""
-    out: set[int] = set()
-    for task in sc.tasks:
-        for b in getattr(task, "bodies", None) or []:
-            out.add(id(b))
-        for pair in getattr(task, "pairs", None) or []:
-            out.update(id(b) for b in pair)
-    return out
-
-
 def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
-    """A robot body's shape (capsule, sphere = capsule with p0 == p1, box) posed by (R, p) in its
-    link's frame; None for a kind drawn otherwise (meshes: the URDF's own collision geometry)."""
+    """A robot body's shape (capsule, sphere = capsule with p0 == p1, box, cylinder along its z,
+    mesh as the convex hull the distances use) posed by (R, p) in its link's frame; None for
+    a kind without a drawing."""
     kind = getattr(shape, "kind", "")
     if kind == "capsule":
         a0 = R @ np.asarray(shape.p0, dtype=float) + p
@@ -335,6 +324,17 @@ def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
     if kind == "box":
         return rr.Boxes3D(centers=[p], half_sizes=[list(shape.half)], quaternions=[_rot_quat(R)], colors=[color],
                           fill_mode="solid")
+    if kind == "cylinder":
+        r, _, hz = (float(x) for x in shape.half)
+        return rr.Cylinders3D(lengths=[2.0 * hz], radii=[r], centers=[p], quaternions=[_rot_quat(R)],
+                              colors=[color], fill_mode="solid")
+    if kind == "mesh" and getattr(shape, "mesh", None):
+        from ..geometry import mesh_convex
+
+        hull = mesh_convex(shape.mesh, tuple(getattr(shape, "scale", (1.0, 1.0, 1.0))))
+        V = np.asarray(hull.points(), dtype=float) @ R.T + p
+        tri = [[int(t[i]) for i in range(3)] for t in (hull.polygons(k) for k in range(hull.num_polygons))]
+        return rr.Mesh3D(vertex_positions=V, triangle_indices=tri, vertex_colors=[color] * len(V))
     return None
 
 
