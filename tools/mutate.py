@@ -50,6 +50,10 @@ SELECTIONS: dict[str, list[str]] = {
     "determinism": ["tests/test_determinism.py", "tests/test_cli.py::test_deterministic_bitwise"],
     "peers": ["tests/test_peer_methods.py"],
     "trajectory": ["tests/test_trajectory.py"],
+    "tau_mu_rate": ["tests/test_tau_mu_rate.py", "tests/test_tau_mu.py", "tests/test_kernel_cartesian.py"],
+    "blend": ["tests/test_smooth_distance.py", "tests/test_kernel_distance.py"],
+    "contacts": ["tests/test_physical.py", "tests/test_metrics.py"],
+    "convex": ["tests/test_convex_bodies.py", "tests/test_geometry.py", "tests/test_recording_bodies.py"],
 }
 
 
@@ -180,6 +184,45 @@ MUTANTS: list[Mutant] = [
            "SO(3) spline: angular velocity without the rotation of the segments before"),
     Mutant("W1", "nscli/cli/sweep.py", "raise SystemExit(EXIT_DIVERGED)", "raise SystemExit(0)", "sweep",
            "sweep exits 0 when a run diverged"),
+    # tau_mu's first-order outer configurations (M +- s M', J +- s J'; commit 8bd456f)
+    Mutant("F1", KC, "d = s * (C[i, j] + C[j, i])", "d = s * 2.0 * C[i, j]", "tau_mu_rate",
+           "first-order kernel: M' = 2C (C's skew part taken for symmetric)"),
+    Mutant("F2", KC, "s = h / speed if speed > 0.0 else 0.0", "s = h if speed > 0.0 else 0.0", "tau_mu_rate",
+           "first-order kernel: s = h, not h/|q'| (M', J' steps scaled by |q'|)"),
+    Mutant("F3", R, "Md = state.C + state.C.T", "Md = state.C", "tau_mu_rate",
+           "numpy first-order path: M' = C (C^T dropped)"),
+    Mutant("F4", "nscli/kernels/rotation.py",
+           "out[i, j] = X[i, 0] * R[0, j] + X[i, 1] * R[1, j] + X[i, 2] * R[2, j]",
+           "out[i, j] = R[i, 0] * X[0, j] + R[i, 1] * X[1, j] + R[i, 2] * X[2, j]", "tau_mu_rate",
+           "cartesian_jacobian_rate: the frame turned by the world angular velocity on the body side, R exp3(s w)"),
+    Mutant("F5", "nscli/kernels/rotation.py", "J6s[i, c] = J6[i, c] + sign * s * J6d[i, c]", "J6s[i, c] = J6[i, c]",
+           "tau_mu_rate", "cartesian_jacobian_rate: orientation rows without the J_omega' term"),
+    Mutant("F6", "nscli/state.py", "Jd = pin.getFrameJacobianTimeVariation(self.model, self._data_rate, fid, LWA)",
+           "Jd = pin.getFrameJacobianTimeVariation(self.model, self._data_rate, fid, pin.WORLD)", "tau_mu_rate",
+           "frame_jacobian_rate in the WORLD frame, not LOCAL_WORLD_ALIGNED as the Jacobian"),
+    # smooth witnesses (geometry.blend and kernels.distance._blend)
+    Mutant("B1", "nscli/geometry.py", "ni = (xa - xb) / gi", "ni = (xb - xa) / gi", "blend",
+           "blend: the features' normals from a to b (and their surface points on the wrong side)"),
+    Mutant("B2", "nscli/kernels/distance.py", "return hh, 0.25 * delta * hh * hh, pa, pb, n",
+           "return hh, 0.5 * delta * hh * hh, pa, pb, n", "blend",
+           "kernel blend: shift delta/2 h^2 (not the integral of the blended gradient)"),
+    # contacts of physical obstacles
+    Mutant("P1", "nscli/plant.py", "f += c[9]", "f = max(f, c[9])", "contacts",
+           "contact force: the largest contact point's normal force, not their sum"),
+    Mutant("P2", "nscli/plant.py", "if -c[8] > d:\n                    d = -c[8]",
+           "if c[8] > d:\n                    d = c[8]", "contacts",
+           "contact depth: sign of PyBullet's contactDistance (penetration read as separation)"),
+    # convex bodies and coal distances
+    Mutant("V1", "nscli/bodies.py", "half=(float(gm.radius), float(gm.radius), float(gm.halfLength))",
+           "half=(float(gm.radius), float(gm.radius), 2.0 * float(gm.halfLength))", "convex",
+           "convex_bodies: a URDF cylinder's half length taken for its length"),
+    Mutant("V2", "nscli/geometry.py", "n = -np.array(res.normal, dtype=float)", "n = np.array(res.normal, dtype=float)",
+           "convex", "coal_distance: coal's normal (a to b) taken as b to a"),
+    Mutant("V3", "nscli/geometry.py", "coal.Transform3s(Ra @ Rsa, Ra @ tsa + ta)", "coal.Transform3s(Ra @ Rsa, tsa + ta)",
+           "convex", "coal_distance: a's shape offset (a capsule's centre) not turned by its pose"),
+    # the SO(3) spline
+    Mutant("J2", "nscli/trajectory.py", "pin.log3(Rs[j - 1].T @ Rs[j])", "pin.log3(Rs[j] @ Rs[j - 1].T)",
+           "trajectory", "SO(3) spline: the steps' rotations in the world frame, composed on the body side"),
     # determinism
     Mutant("D1", R, "tau = sum_levels(out.tau, state.g, gcomp)",
            "tau = sum_levels(out.tau, state.g, gcomp) * (1.0 + 1e-7 * (hash('nscli') % 1000) / 1000.0)",
@@ -201,6 +244,17 @@ def copy_tree(dest: Path, rev: str | None) -> None:
                 shutil.copy2(src, dest / f)
 
 
+def describe(rev: str | None) -> str:
+    """The commit tested: ``rev`` or HEAD, short hash, "+ changes" for a working tree that differs from HEAD."""
+    git = ["git", "-C", str(ROOT)]
+    head = subprocess.run([*git, "rev-parse", "--short", rev or "HEAD"], capture_output=True, text=True).stdout.strip()
+    if rev:
+        return head
+    dirty = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                           text=True).stdout.strip()
+    return head + (" + changes" if dirty else "")
+
+
 def run_tests(tree: Path, selection: list[str], timeout: float) -> tuple[str, float, str]:
     args = [a for a in selection if (tree / a.split("::")[0]).exists()]
     if not args:
@@ -215,7 +269,13 @@ def run_tests(tree: Path, selection: list[str], timeout: float) -> tuple[str, fl
     wall = time.perf_counter() - t0
     last = [ln for ln in p.stdout.splitlines() if ln.strip()]
     failed = next((ln.split()[1] for ln in last if ln.startswith("FAILED ")), "")
-    return ("survived" if p.returncode == 0 else "killed"), wall, failed
+    if p.returncode == 0:
+        return "survived", wall, ""
+    if p.returncode == 1 and failed:  # a test failed: the mutant is caught
+        return "killed", wall, failed
+    # no test failed: a collection error, a crash (a mutant that breaks the import, a numba
+    # typing error, a segmentation fault) says nothing about the tests' power
+    return f"error (pytest exit {p.returncode})", wall, last[-1] if last else ""
 
 
 def main() -> int:
@@ -261,8 +321,11 @@ def main() -> int:
             print(f"# {m.name}: {st} ({wall:.0f} s) {failed}", file=sys.stderr, flush=True)
     killed = sum(r["status"].startswith("killed") for r in results)
     survived = [r for r in results if r["status"] == "survived"]
+    other = len(results) - killed - len(survived)
     counted = killed + len(survived)
-    print(f"revision: {a.rev or 'working tree'}; {len(results)} mutants, {killed} killed, {len(survived)} survived"
+    print(f"revision: {a.rev or 'working tree'} ({describe(a.rev)}), {time.strftime('%Y-%m-%d')}; "
+          f"{len(results)} mutants, {killed} killed, {len(survived)} survived"
+          + (f", {other} not counted (error or not applicable)" if other else "")
           + (f", score {killed / counted:.0%}" if counted else ""))
     print()
     print("| mutant | file | change | selection | status | first failing test |")
