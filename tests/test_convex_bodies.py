@@ -4,6 +4,9 @@ collision mesh as the convex hull of its vertices, distances through coal.
 - the distance of a hull to a sphere equals the brute-force point-triangle distance of
   the sphere's centre to the hull's triangles (scipy's qhull, an independent hull) minus
   the radius; to a box, the distance of two convex point sets solved as a QP (proxsuite);
+  to a capsule whose segment is off its frame's origin, the segment-hull QP minus the radius;
+- a URDF <cylinder> stays a cylinder of its radius and length: the distance of spheres around
+  it is the point-cylinder distance in the frame of its <collision> origin;
 - the distance Jacobian n^T (J_pa - J_pb) equals central differences of the distance
   along random joint directions where the one-sided differences agree (away from the
   switches of the witness feature), for a collision (obstacle: sphere, box) and a
@@ -130,6 +133,91 @@ def test_hull_box_distance_qp():
         assert np.all(np.abs(hit.pb - tb) <= half + 1e-9)
         Hq = ConvexHull(A)
         assert np.max(Hq.equations[:, :3] @ hit.pa + Hq.equations[:, 3]) <= 1e-8  # assimp reads float32
+
+
+def _segment_hull_qp(A0, A1, P):
+    """Distance of segment A0-A1 to the convex hull of the points P: min |s0 A0 + s1 A1 -
+    sum_j l_j P_j| over the two simplices (proxsuite's dense QP), written out here."""
+    from proxsuite import proxqp
+
+    M = np.hstack([np.array([A0, A1]).T, -P.T])
+    n = M.shape[1]
+    Aeq = np.zeros((2, n))
+    Aeq[0, :2] = 1.0
+    Aeq[1, 2:] = 1.0
+    res = proxqp.dense.solve(H=M.T @ M, g=np.zeros(n), A=Aeq, b=np.ones(2), l_box=np.zeros(n), u_box=np.ones(n),
+                             eps_abs=1e-13)
+    return float(np.linalg.norm(M @ res.x))
+
+
+def test_capsule_hull_distance_qp():
+    """A capsule whose segment is off its frame's origin (a fitted capsule's, a hand-written
+    one's) against a posed hull, through coal (GJK on the capsule placed at its segment's
+    centre): the segment-hull distance of the QP above minus the radius, for the capsule
+    on either side of the pair (a robot body is a, an obstacle or the other body b)."""
+    V = _verts()
+    hull = g.Shape("mesh", mesh=str(MESH))
+    cap = g.capsule(0.015, (0.04, -0.03, 0.05), (0.06, 0.02, 0.25))  # centre (0.05, -0.005, 0.15)
+    rng = np.random.default_rng(9)
+    checked = 0
+    for _ in range(30):
+        Rh, th = g._rotation_z_to(rng.normal(size=3)), rng.normal(size=3) * 0.1
+        Rc = g._rotation_z_to(rng.normal(size=3)) @ _rpy(0, 0, rng.uniform(0, 6.3))
+        tc = th + rng.normal(size=3) * 0.25
+        exact = _segment_hull_qp(Rc @ cap.a0 + tc, Rc @ cap.a1 + tc, V @ Rh.T + th) - cap.radius
+        if exact < 0.005:
+            continue  # touching or overlapping: the QP's distance is 0 there
+        ab = g.pair_distance(cap, Rc, tc, None, hull, Rh, th, None)
+        ba = g.pair_distance(hull, Rh, th, None, cap, Rc, tc, None)
+        assert ab.d == pytest.approx(exact, abs=1e-8)
+        assert ba.d == pytest.approx(exact, abs=1e-8)
+        assert np.linalg.norm(ab.pa - ab.pb) == pytest.approx(exact, abs=1e-8)  # witnesses on the surfaces
+        checked += 1
+    assert checked > 15
+
+
+def _cylinder_distance(p, radius, half):
+    """Distance of a point p (cylinder frame: axis z, centred) to a solid cylinder, outside it."""
+    dr = max(float(np.hypot(p[0], p[1])) - radius, 0.0)
+    da = max(abs(float(p[2])) - half, 0.0)
+    return float(np.hypot(dr, da))
+
+
+def test_convex_cylinder_is_the_urdf_cylinder(tmp_path):
+    """`geometry: convex` keeps a URDF <cylinder> (radius, length) as a cylinder: the distance
+    of spheres around it (past its end caps, its side and its rims) is the point-cylinder
+    distance in the frame of the URDF's <collision> origin (its rpy written out here) on the
+    joint's placement (Pinocchio's forward kinematics), minus the sphere's radius."""
+    from nscli.robot import robot_model, spec_from_urdf
+    from nscli.tasks.collision import body_pose
+
+    xyz, rpy, radius, length = np.array([0.01, -0.02, 0.2]), (0.3, -0.2, 0.1), 0.04, 0.3
+    text = (ROOT / "robots" / "arm4c.urdf").read_text()
+    old = '<collision><origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/></geometry>'
+    assert text.count(old) == 1
+    text = text.replace(old, f'<collision><origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/>'
+                             f'<geometry><cylinder radius="{radius}" length="{length}"/></geometry>')
+    (tmp_path / "meshes").symlink_to(ROOT / "robots" / "meshes")
+    urdf = tmp_path / "arm4c_cylinder.urdf"
+    urdf.write_text(text)
+    rm = robot_model(spec_from_urdf(urdf))
+    (body,) = [b for b in rm.convex_bodies() if b.link == "link3"]
+    assert body.shape.kind == "cylinder"
+    st = State(rm, np.zeros(3))
+    st.update(0.0, np.array([0.4, -0.7, 0.9, 0.3]), np.zeros(4))
+    J = st.data.oMi[rm.model.getJointId("j3")]
+    Rc = np.asarray(J.rotation) @ _rpy(*rpy)
+    tc = np.asarray(J.rotation) @ xyz + np.asarray(J.translation)
+    Rb, tb = body_pose(st, body)
+    rs = 0.01
+    rng = np.random.default_rng(10)
+    regions = [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.7, 0.7, 0.9), (-0.5, 0.8, -1.0)]
+    for _ in range(8):
+        for dx, dy, dz in regions:  # beyond a cap, the side, the rims
+            p = np.array([dx * radius, dy * radius, dz * length / 2]) * 1.6 + rng.normal(size=3) * 0.005
+            exact = _cylinder_distance(p, radius, length / 2) - rs
+            hit = g.pair_distance(body.shape, Rb, tb, None, g.sphere(rs), I3, Rc @ p + tc, None)
+            assert hit.d == pytest.approx(exact, abs=1e-7), (dx, dy, dz)
 
 
 def _scenario(tmp_path, geometry, obstacle):

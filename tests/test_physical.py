@@ -110,7 +110,9 @@ def test_b_contact_force_is_the_spring_force_at_rest(tmp_path, K):
     """A Cartesian impedance (stiffness K along x) holds its target 2 cm behind the wall
     face: at rest the wall must push back with F = K (x_d - x) (statics of the 1-DOF mass,
     gravity off the joint), x at the face; the measured normal force equals it to 0.1 %,
-    and the impulse over the last 0.5 s equals F * 0.5 s."""
+    and the impulse over the last 0.5 s equals F * 0.5 s. The recorded depth is the
+    sphere's overlap with the wall by geometry, q + r - face (the solver rests it 1e-5 m
+    deep), in every step: 0 where they are apart."""
     offset = 0.02
     task = {"name": "press", "kind": "cartesian_position", "frame": "tip", "axes": ["x"], "stiffness": K,
             "damping": 2.0 * math.sqrt(K), "target": [WALL - RADIUS + offset]}
@@ -127,6 +129,10 @@ def test_b_contact_force_is_the_spring_force_at_rest(tmp_path, K):
     m = metrics.compute(res)
     assert m["contact_force_max"] >= F  # the impact comes on top of the static force
     assert m["contact_impulse"] == pytest.approx(float(np.sum(s.contact_force[:, 0])) * sc.sim.dt)
+    pen = _penetration(s.q[:, 0])
+    assert pen[-1] > 5e-6  # resting inside the wall's face
+    np.testing.assert_allclose(s.contact_depth[:, 0], pen, rtol=0.0, atol=1e-12)
+    assert m["contact_penetration_max"] == pytest.approx(pen.max(), abs=1e-12)
 
 
 def test_b_two_physical_obstacles_are_reported_apart(tmp_path):

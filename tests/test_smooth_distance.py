@@ -92,6 +92,64 @@ def test_exact_witness_flips(other):
     assert abs(g1 - g0) == pytest.approx(ELL, rel=1e-3)
 
 
+def _rodrigues(w: np.ndarray) -> np.ndarray:
+    """exp of the skew matrix of w (Rodrigues' formula, written out here)."""
+    th = float(np.linalg.norm(w))
+    if th == 0.0:
+        return np.eye(3)
+    k = w / th
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * K @ K
+
+
+def _velocity(motion, p: np.ndarray) -> np.ndarray:
+    """The velocity w x (p - o) + u of point p under the rigid motion (w, u, o)."""
+    w, u, o = motion
+    return np.cross(w, p - o) + u
+
+
+def _moved(cap, Ra, ta, sb, tb, delta, motion, s: float):
+    """(Hit, Blend) of the capsule at (Ra, ta) moved by s along the rigid motion (w, u, o)
+    against the fixed body sb at tb."""
+    w, u, o = motion
+    E = _rodrigues(s * w)
+    R, t = E @ Ra, E @ (ta - o) + o + s * u
+    hit = g.pair_distance(cap, R, t, None, sb, I3, tb, None)
+    return hit, g.pair_blend(cap, R, t, sb, I3, tb, hit, delta)
+
+
+def test_witness_gradient_is_the_derivative_along_any_motion():
+    """The smooth distance's witness gradient, (1 - h) n^T v(p_a) + h/2 sum_i n_i^T v(p_a,i)
+    for a rigid motion v(p) = w x (p - o) + u of body a, equals the central difference of
+    d_delta along that motion, for random near-parallel capsule-box and capsule-capsule pairs
+    inside the band and random motions. (The rotation about the capsule's midpoint of the
+    tests above moves the two end features oppositely: their gradients cancel there, so a
+    wrong side of the features' normals is seen only by a general motion.)"""
+    rng = np.random.default_rng(11)
+    cap = g.capsule(0.03, (-0.08, 0.0, 0.0), (0.08, 0.0, 0.0))
+    box, rod = g.box((0.5, 0.4, 0.2)), g.capsule(0.02, (-0.3, 0.0, 0.0), (0.3, 0.0, 0.0))
+    tb = np.array([0.0, 0.0, -0.1])  # the box's top face and the rod's axis at z = 0
+    e = 1e-7
+    checked = {"box": 0, "capsule": 0}
+    for i in range(200):
+        kind, sb, tob = ("box", box, tb) if i % 2 == 0 else ("capsule", rod, np.zeros(3))
+        delta = rng.uniform(0.005, 0.03)
+        Ra = _rot_y(rng.normal(scale=0.02)) @ _rodrigues(np.array([0.0, 0.0, rng.uniform(-0.3, 0.3)]))
+        ta = np.array([rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05), C])
+        motion = rng.normal(size=3), rng.normal(size=3), ta + rng.normal(scale=0.1, size=3)  # w, u, o
+        hit, bl = _moved(cap, Ra, ta, sb, tob, delta, motion, 0.0)
+        if bl is None or bl.h < 0.05:
+            continue  # outside the band (the exact witness alone: tested elsewhere)
+        wits = [(1.0 - bl.h, hit.pa, hit.n)] + [(0.5 * bl.h, bl.pa[k], bl.n[k]) for k in range(2)]
+        grad = sum(om * float(n @ _velocity(motion, p)) for om, p, n in wits)
+        ds = [h.d - (b.shift if b is not None else 0.0)
+              for h, b in (_moved(cap, Ra, ta, sb, tob, delta, motion, s) for s in (e, 0.0, -e))]
+        if abs((ds[0] - ds[1]) - (ds[1] - ds[2])) > 1e-4 * e:
+            continue  # a feature exchange within e
+        assert grad == pytest.approx((ds[0] - ds[2]) / (2 * e), abs=1e-6), kind
+        checked[kind] += 1
+    assert min(checked.values()) > 30, checked
+
 def test_kernel_blends_equal_the_reference():
     rng = np.random.default_rng(7)
     n_active = 0
@@ -130,3 +188,4 @@ def test_kernel_blends_equal_the_reference():
                 assert np.max(np.abs(a - b)) < 1e-12
             sb = None
     assert n_active > 100  # the band was exercised
+
