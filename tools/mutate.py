@@ -5,7 +5,9 @@ Each mutant is one small text change to one source file (a sign, a factor, a dro
 term, a swapped branch: the mistakes a reviewer would try). For each, in a private copy
 of the source tree, the change is applied, a focused test selection is run
 (``pytest -x``: the first failing test kills the mutant) and the change is reverted. A
-mutant that no selected test notices *survives*: a wrong result the suite would pass.
+mutant that no selected test notices *survives*: a wrong result the suite would pass. A
+run that fails without a failing test (a collection error, a crash) is an *error*,
+counted neither way; a run past ``--timeout`` counts as killed.
 
     python tools/mutate.py                 # all mutants against the working tree
     python tools/mutate.py --rev main      # ... against a committed revision (git archive)
@@ -26,6 +28,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -294,6 +297,8 @@ def main() -> int:
             print(f"{m.name:4} {m.file:32} [{m.selection}] {m.what}")
         return 0
     results = []
+    # a SIGTERM ends like Ctrl-C: the running pytest is killed (subprocess.run) and the copy removed
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     with tempfile.TemporaryDirectory(prefix="nscli-mutate-") as tmp:
         tree = Path(tmp)
         copy_tree(tree, a.rev)
@@ -323,7 +328,9 @@ def main() -> int:
     survived = [r for r in results if r["status"] == "survived"]
     other = len(results) - killed - len(survived)
     counted = killed + len(survived)
-    print(f"revision: {a.rev or 'working tree'} ({describe(a.rev)}), {time.strftime('%Y-%m-%d')}; "
+    label = describe(a.rev)
+    print(f"revision: {a.rev or 'working tree'}" + (f" ({label})" if label != a.rev else "")
+          + f", {time.strftime('%Y-%m-%d')}; "
           f"{len(results)} mutants, {killed} killed, {len(survived)} survived"
           + (f", {other} not counted (error or not applicable)" if other else "")
           + (f", score {killed / counted:.0%}" if counted else ""))
