@@ -26,11 +26,12 @@ from .runner import RunResult
 from .writing import atomic_write, replace_folder  # noqa: F401 - atomic_write is used as results.atomic_write
 
 RESULT_SCHEMA = 1
-LIBRARIES = ("numpy", "pin", "pybullet", "example-robot-data", "python-fcl", "pandas", "pyarrow")
+#: the libraries whose versions can move a run's metrics (daqp: the QP solver of hqp and weighted)
+LIBRARIES = ("numpy", "pin", "pybullet", "example-robot-data", "python-fcl", "pandas", "pyarrow", "daqp")
 
 
 def library_versions() -> dict[str, str | None]:
-    """The versions of :data:`LIBRARIES` (looked up once per process: seven metadata reads
+    """The versions of :data:`LIBRARIES` (looked up once per process: the metadata reads
     took ~6 ms of every run's writing in a sweep worker)."""
     return dict(_library_versions())
 

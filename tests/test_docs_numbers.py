@@ -166,6 +166,19 @@ def test_findings_sentences():
         assert m(j + meth, "levels.joint1_stop.z_max") < 0.43  # z = the joint angle
 
 
+def test_findings_peer_sentences():
+    """The prose of "Continuous projection against QP controllers" quotes suite runs too."""
+    text = " ".join(FINDINGS.split())
+    a = "arm4c_circle/hqp"
+    assert (f"{g(3)(m(a, 'torque_jump_max'))} Nm steps, {i(m(a, 'torque_rate_violations'))} violations, and the "
+            f"barrier, fed by the oscillation, changes its active set {i(m(a, 'method.active_set_changes'))} times") in text
+    leaks = [g(2)(m(f"planar4_sim{k}/hqp", "levels.tcp.priority_leak_max")) for k in (1, 2)]
+    wl = [g(2)(m(f"planar4_sim{k}/weighted", "levels.tcp.priority_leak_max")) for k in (1, 2)]
+    assert f"hqp's top-level leak is {leaks[0]} (sim 1) and {leaks[1]} (sim 2) m/s^2" in text
+    assert f"weighted leaks {wl[0]} and {wl[1]} m/s^2" in text
+    assert f"z_min {g(9)(m('panda_table/hqp', 'levels.table_avoidance.z_min'))} m on panda_table" in text
+
+
 def test_findings_identity_dls_row_fresh():
     """The one row of the planar3 table that is not a suite run: run it."""
     from scenario_runs import run

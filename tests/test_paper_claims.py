@@ -87,7 +87,8 @@ def test_planar3_continuous_removes_torque_jumps(planar3, weighting):
 
 @pytest.mark.parametrize("method", ["continuous", "discontinuous"])
 def test_planar3_singularity_avoided(planar3, method):
-    """z (manipulability) stays above `full` = 0.10 under every weighting (findings: z_min)."""
+    """z (manipulability) stays above `full` = 0.10 under the dynamic weighting W = M (findings:
+    z_min; under W = I the discontinuous run reaches z = 0.004, a finding of docs/findings.md)."""
     res, m = planar3[method, "dynamic"]
     full = next(t for t in res.scenario.tasks if t.is_constraint).activation.full
     assert m["levels"]["singularity"]["z_min"] > full

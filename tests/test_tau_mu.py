@@ -13,9 +13,10 @@ it. The rows of Jbar' Jbar^-1 of the last level follow from Jbar_r X_j = 0 (j < 
 (Jbar_r' X_j) = -Jbar_r X_j'.
 
 The runner's recorded tau_mu at states of a simulated trajectory (planar4: TCP, rotation,
-joint 1; panda: TCP position, elbow position, posture) must agree with it to 1e-6 of the
-largest |tau_mu| at those states (nscli's central difference with step 1e-6 rad is
-accurate to ~1e-9 relative; a factor 0.5, a sign or a dropped term is O(1)).
+joint 1; panda: TCP position, elbow position, posture) must agree with it to 1e-7 of the
+largest |tau_mu| at those states (measured: 2.9e-9 compiled and 2.1e-9 numpy on planar4,
+4.3e-9 on the panda: the difference quotient of the decomposition, step 1e-6 rad; a
+factor 0.5, a sign or a dropped term is O(1)).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from nscli.scenario import load_scenario
 from scenario_runs import SCEN
 
 LWA = pin.LOCAL_WORLD_ALIGNED
-REL = 1e-6  # bound on |tau_mu_nscli - tau_mu_ref| / max |tau_mu_ref|
+REL = 1e-7  # bound on |tau_mu_nscli - tau_mu_ref| / max |tau_mu_ref|
 
 
 def inv(A):
