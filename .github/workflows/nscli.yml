@@ -1,6 +1,7 @@
 # Guard a controller in CI with nscli: the tests, then `nscli check` of the suite against
 # the committed baselines (README, "Guarding your controller in CI"). Copy this file to
-# .github/workflows/ of your repository; keep the two steps, adapt the install line.
+# .github/workflows/ of your repository; keep the install and check steps, adapt the install
+# line (the TSID, browser and Tests steps are this repository's own).
 name: nscli
 
 on:
@@ -20,8 +21,15 @@ jobs:
       - name: Install
         # this repository, with the versions the baselines were made with; in your own
         # repository: pip install -c results/constraints.txt "nscli @ <wheel, sdist or git URL>"
-        # (README, "Use it in your project's CI"), and drop the Tests step if you have none
-        run: python -m pip install -c results/constraints.txt -e ".[test]"
+        # (README, "Use it in your project's CI"), and drop the Tests step if you have none;
+        # the example plugin is this repository's (its tests run), not needed in yours
+        run: python -m pip install -c results/constraints.txt -e ".[test]" -e examples/plugins/nscli-example
+      - name: TSID environment (optional, only for the tsid method; its tests skip without it)
+        run: |
+          nscli tsid setup --dir .venv-tsid
+          echo "NSCLI_TSID_PYTHON=$PWD/.venv-tsid/bin/python" >> "$GITHUB_ENV"
+      - name: Headless browser for the report page test (optional; the test skips without it)
+        run: sudo apt-get update -qq && sudo apt-get install -y -qq chromium || true
       - name: Tests
         run: python -m pytest -q
       - name: Regression check against results/baselines
