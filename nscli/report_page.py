@@ -24,11 +24,13 @@ machine) is listed once per distinct combination.
 
 from __future__ import annotations
 
+
 import base64
 import html
 import io
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -268,16 +270,25 @@ def environment(doc: dict) -> dict[str, Any]:
             "system": host.get("system"), "python": host.get("python"), "host": host.get("name")}
 
 
-def how_to_open(run: Run) -> str:
+def page_path(p: Path, base: Path | None) -> str:
+    """``p`` as the page's commands name it: relative to the page's folder ``base`` (so the
+    commands work wherever the page and its results are copied together), else as given."""
+    if base is None:
+        return str(p)
+    return os.path.relpath(Path(p).resolve(), Path(base).resolve())
+
+
+def how_to_open(run: Run, base: Path | None = None) -> str:
     items = []
+    d = page_path(run.folder, base)
     for name, how in (("recording.rrd", "rerun {p} (or nscli view {d})"), ("log.mcap", "Foxglove: open local file {p}")):
         p = run.folder / name
         if p.is_file():
-            items.append(f"<li><code>{esc(how.format(p=p, d=run.folder))}</code></li>")
+            items.append(f"<li><code>{esc(how.format(p=page_path(p, base), d=d))}</code></li>")
     if not items:
-        items.append(f"<li>no recording; build one from the time series: <code>nscli view {esc(run.folder)} --make"
+        items.append(f"<li>no recording; build one from the time series: <code>nscli view {esc(d)} --make"
                      "</code></li>")
-    return f"<li><b>{esc(run.method)}</b> ({esc(run.folder)})<ul>{''.join(items)}</ul></li>"
+    return f"<li><b>{esc(run.method)}</b> ({esc(d)})<ul>{''.join(items)}</ul></li>"
 
 
 def _comparison_figure(scenario: str, runs: list[Run], svgs: dict[str, Path]) -> str:
@@ -294,7 +305,8 @@ def _comparison_figure(scenario: str, runs: list[Run], svgs: dict[str, Path]) ->
         return f'<p class="note">no comparison figure: {esc(exc)}</p>'
 
 
-def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anchor: str) -> str:
+def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anchor: str,
+                     base: Path | None = None) -> str:
     from .registry import methods
 
     order = list(methods())
@@ -309,8 +321,11 @@ def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anch
     parts.append(_comparison_figure(scenario, runs, svgs))
     parts += [events_table(r) for r in runs]
     rrd = [p for p in {r.folder.parent / "comparison.rrd" for r in runs} if p.is_file()]
-    parts.append("<h3>recordings</h3><ul>" + "".join(how_to_open(r) for r in runs)
-                 + "".join(f"<li>all methods: <code>rerun {esc(p)}</code></li>" for p in rrd) + "</ul>")
+    where = " (paths relative to this page's folder)" if base is not None else ""
+    parts.append(f"<h3>recordings</h3><p class=\"note\">run these from a terminal{where}</p><ul>"
+                 + "".join(how_to_open(r, base) for r in runs)
+                 + "".join(f"<li>all methods: <code>rerun {esc(page_path(p, base))}</code></li>" for p in rrd)
+                 + "</ul>")
     parts.append("</section>")
     return "".join(parts)
 
@@ -441,7 +456,7 @@ document.querySelectorAll('table.sortable').forEach(function(t){
 """
 
 
-def render(src: Sources, title: str = "nscli report") -> str:
+def render(src: Sources, title: str = "nscli report", base: Path | None = None) -> str:
     import datetime as dt
 
     from . import __version__
@@ -454,7 +469,7 @@ def render(src: Sources, title: str = "nscli report") -> str:
         sections.append(check_section(p, doc, f"check-{k}"))
         nav.append((f"check-{k}", f"check {p.name}"))
     for k, (name, runs) in enumerate(by_scenario.items()):
-        sections.append(scenario_section(name, runs, src.comparison_svgs, f"scenario-{k}"))
+        sections.append(scenario_section(name, runs, src.comparison_svgs, f"scenario-{k}", base))
         nav.append((f"scenario-{k}", name))
     for k, folder in enumerate(src.sweeps):
         sections.append(sweep_section(folder, f"sweep-{k}"))
@@ -476,5 +491,5 @@ def write_report(paths: list[Path], out: Path, title: str = "nscli report") -> t
     from .results import atomic_write
 
     src = collect(paths)
-    atomic_write(out, render(src, title).encode())
+    atomic_write(out, render(src, title, base=Path(out).parent).encode())
     return out, src

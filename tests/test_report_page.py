@@ -106,6 +106,28 @@ def test_page_is_self_contained(page):
     assert "<img" not in text or "data:image/png;base64," in text
 
 
+def test_open_commands_name_paths_relative_to_the_page(results, tmp_path):
+    """The page's "how to open" commands work from the page's folder wherever the page is
+    written (and wherever nscli report ran): the paths are relative to the page."""
+    import html as html_mod
+    import re
+
+    tmp, _ = results
+    for out in (tmp / "report_relative.html", tmp / "pages" / "deeper" / "report.html"):  # not the page fixture's file
+        out.parent.mkdir(parents=True, exist_ok=True)
+        r = invoke("report", tmp / "runs", "-o", out)
+        assert r.exit_code == 0, r.output
+        text = html_mod.unescape(out.read_text())
+        rrds = re.findall(r"<code>rerun (\S+?)[<\s]", text)
+        folders = re.findall(r"nscli view (\S+?)[<\s]", text)
+        assert len(rrds) == 1, rrds  # compare --rerun writes one comparison.rrd
+        assert len(folders) == 3, folders  # compare's two runs and the scheduled run
+        for rel in rrds + folders:
+            assert not Path(rel).is_absolute(), rel
+        assert all((out.parent / f).is_file() and f.endswith("comparison.rrd") for f in rrds), (out, rrds)
+        assert all((out.parent / f / "metrics.json").is_file() for f in folders), (out, folders)
+
+
 @needs_browser
 def test_page_renders_in_headless_chromium(page, results, tmp_path):
     _, regressed = results
