@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 from click.testing import CliRunner
 
 from nscli import registry
@@ -47,14 +48,53 @@ def invoke(*args):
 
 def test_every_kind_and_method_declares_its_story():
     kinds, methods = registry.task_kinds(), registry.methods()
-    assert list(kinds)[:8] == ["cartesian_position", "cartesian_orientation", "cartesian_pose", "collision",
-                               "self_collision", "joint", "joint_limit", "manipulability"]
-    assert registry.shipped_methods() == ["continuous", "discontinuous", "dls", "hqp", "tsid", "weighted"]
+    # found without a list to register them in (a new shipped kind or method is its file and its test)
+    assert {"cartesian_position", "cartesian_orientation", "cartesian_pose", "collision", "self_collision",
+            "joint", "joint_limit", "manipulability"} <= set(kinds)
+    shipped = registry.shipped_methods()
+    assert {"continuous", "discontinuous", "dls", "hqp", "tsid", "weighted"} <= set(shipped)
+    assert all(methods[m].cls.__module__.startswith("nscli.") for m in shipped)
     for k, e in kinds.items():
         assert e.cls.kind == k and e.cls.description and e.cls.__module__.split(".")[-1] != "base"
         assert "activation" in e.cls.keys or not issubclass(e.cls, UnilateralConstraint)
     for m, e in methods.items():
         assert e.cls.name == m and e.cls.description
+
+
+def test_a_shipped_kind_or_method_is_its_file(tmp_path, monkeypatch):
+    """Adding a shipped kind or method is one source file in nscli/tasks/ or nscli/projectors/,
+    no list to register it in: the example plugin's sources, renamed and dropped into the
+    two packages' folders (a temporary folder on their __path__), are found as shipped
+    (origin nscli), in `nscli list` and the default method set, and run a scenario."""
+    import nscli.projectors
+    import nscli.tasks
+
+    src = PLUGIN / "nscli_example"
+    (tmp_path / "tasks").mkdir()
+    (tmp_path / "projectors").mkdir()
+    (tmp_path / "tasks" / "zz_plane_demo.py").write_text(
+        (src / "plane.py").read_text().replace('kind = "plane_limit"', 'kind = "plane_demo"'))
+    (tmp_path / "projectors" / "zz_threshold_demo.py").write_text(
+        (src / "threshold.py").read_text().replace('name = "threshold"', 'name = "threshold_demo"'))
+    monkeypatch.setattr(nscli.tasks, "__path__", [*nscli.tasks.__path__, str(tmp_path / "tasks")])
+    monkeypatch.setattr(nscli.projectors, "__path__", [*nscli.projectors.__path__, str(tmp_path / "projectors")])
+    for mod in ("nscli.tasks.zz_plane_demo", "nscli.projectors.zz_threshold_demo"):
+        monkeypatch.delitem(sys.modules, mod, raising=False)
+    registry.reload()
+    try:
+        assert registry.task_kinds()["plane_demo"].origin == "nscli"
+        assert registry.methods()["threshold_demo"].origin == "nscli"
+        assert "threshold_demo" in registry.shipped_methods()
+        out = invoke("list", "tasks").output
+        assert "plane_demo" in out
+        raw = yaml.safe_load(FLOOR.read_text())
+        raw["tasks"][0]["kind"] = "plane_demo"
+        raw["projector"]["method"] = "threshold_demo"
+        raw["sim"]["duration"] = 0.3
+        res = simulate(load_dict(raw, str(tmp_path / "floor.yaml")))
+        assert not res.diverged and np.isfinite(res.series.tau).all()
+    finally:
+        registry.reload()
 
 
 def test_unknown_kind_and_method_name_the_valid_ones():
