@@ -2,9 +2,10 @@
 
 The repository's top-level folders ``robots/``, ``scenarios/`` and ``results/`` *are* the
 packages ``nscli._data.robots``, ``nscli._data.scenarios`` and ``nscli._data.results``:
-``pyproject.toml`` maps them (``[tool.setuptools.package-dir]``), so a wheel holds them
-under ``nscli/_data/`` and an editable install finds them where they are in the
-checkout, both through :mod:`importlib.resources`. There is one copy of each file.
+``setup.py`` maps them (``package_dir=DATA``; which files each one ships are the
+package-data globs of ``pyproject.toml``, ``[tool.setuptools.package-data]``), so a wheel
+holds them under ``nscli/_data/`` and an editable install finds them where they are in
+the checkout, both through :mod:`importlib.resources`. There is one copy of each file.
 
 (Importing a data package sets it as an attribute of this one: no function here is
 named ``robots``, ``scenarios`` or ``results``.)
