@@ -244,7 +244,7 @@ def read_text(path: str | Path, error: ErrorType = InputError, what: str = "file
     except OSError as exc:
         raise error(f, "", f"cannot read the {what}: {_reason(exc)}") from None
     if stat.S_ISDIR(st.st_mode):
-        raise error(f, "", f"is a directory, not a {what}")
+        raise error(f, "", f"is a directory, not a {what}; give the path of a {what} (a regular file)")
     if not stat.S_ISREG(st.st_mode):
         kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) or \
             stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file"

@@ -546,3 +546,13 @@ def test_shipped_scenarios_are_accurate_at_their_step():
             continue
         est = load_scenario(f).accuracy
         assert est.status == "ok" and est.rho < 1, (f.name, est)
+
+
+@pytest.mark.parametrize("cmd", ["run", "validate", "compare", "bench", "sweep", "check"])
+def test_a_folder_as_input_is_refused_by_the_loader(tmp_path, cmd):
+    r = invoke(cmd, ".", cwd=tmp_path)
+    clean(r)
+    assert r.exit_code == 1, r.output
+    what = "suite file" if cmd == "check" else "scenario file"
+    assert f".: is a directory, not a {what}; give" in r.output, r.output
+    assert files_under(tmp_path) == set()

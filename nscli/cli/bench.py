@@ -19,7 +19,7 @@ DEFAULT = ["planar4_sim1", "panda_table"]  # names: ./scenarios/ or shipped
 
 
 @click.command("bench")
-@click.argument("scenarios", nargs=-1, callback=resolve_scenarios, type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("scenarios", nargs=-1, callback=resolve_scenarios, type=click.Path(path_type=Path))
 @duration_option
 @click.option("--rounds", type=click.IntRange(min=1), default=3, show_default=True,
               help="Interleaved floor/full rounds per scenario.")

@@ -85,7 +85,7 @@ def _check_targets(s: chk.Suite, json_out: Path | None, junit_out: Path | None, 
 
 
 @click.command("check")
-@click.argument("suite", required=False, default=DEFAULT_SUITE, type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("suite", required=False, default=DEFAULT_SUITE, type=click.Path(path_type=Path))
 @click.option("--update", is_flag=True,
               help="Run the suite and (re)write its baselines; without it nothing in the baselines folder is written.")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,

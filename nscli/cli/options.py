@@ -16,6 +16,9 @@ def scenario_file(arg: Path) -> Path:
     """A scenario argument as a file: a path as given, or a bare name (``panda_table``) from
     ./scenarios/ or the shipped scenarios (:func:`nscli._data.resolve_scenario`)."""
     path = _data.resolve_scenario(arg)
+    if path.is_dir():  # refused here, unopened, with what would be valid (the loader says less)
+        raise ScenarioError(str(arg), "", "is a directory, not a scenario file; give a scenario file "
+                            "(scenarios/slider_wall.yaml) or the name of one (`nscli list scenarios`)")
     if _data.is_name(arg) and not path.exists():
         mine = sorted(p.stem for p in _data.USER_SCENARIOS.glob("*.yaml")) if _data.USER_SCENARIOS.is_dir() else []
         raise ScenarioError(str(arg), "", "no such file, and no scenario of that name in ./scenarios/ or shipped "
@@ -31,9 +34,9 @@ def resolve_scenarios(ctx, param, value):
 
 
 scenario_args = click.argument("scenarios", nargs=-1, required=True, callback=resolve_scenarios,
-                               type=click.Path(dir_okay=False, path_type=Path))
+                               type=click.Path(path_type=Path))
 #: one scenario (``nscli compare``)
-scenario_arg = click.argument("scenario", callback=resolve_scenarios, type=click.Path(dir_okay=False, path_type=Path))
+scenario_arg = click.argument("scenario", callback=resolve_scenarios, type=click.Path(path_type=Path))
 out_option = click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT,
                           show_default=True, help="Root folder of the results: OUT/<scenario>/<method>/.")
 duration_option = click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,

@@ -48,7 +48,7 @@ def _check_methods(methods: list[str] | None) -> None:
 
 @click.command("sweep")
 @click.argument("inputs", nargs=-1, required=True, metavar="SCENARIO... | SWEEP_FILE",
-                type=click.Path(dir_okay=False, path_type=Path))
+                type=click.Path(path_type=Path))
 @click.option("--grid", "grids", multiple=True, metavar="KEY=V1,V2,...",
               help="Swept key path (set_key syntax: tasks.wall.activation.n_max) and its values, YAML scalars or "
                    "lists, or a range start:stop:num[:log]. Repeat for a cartesian product.")
