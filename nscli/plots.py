@@ -43,14 +43,19 @@ def _figure(w: float, h: float):
     return fig
 
 
-def _save(fig, out_dir: Path, stem: str) -> list[Path]:
-    out_dir.mkdir(parents=True, exist_ok=True)
+def _save(fig, out_dir: Path, stem: str, root: Path | None = None, what: str = "--out") -> list[Path]:
+    """``<stem>.png`` and ``.svg`` in ``out_dir``, each atomically (:func:`nscli.writing.atomic_write`;
+    ``root``: the folder the user named, no link allowed between it and the files)."""
+    import io
+
+    from .writing import atomic_write
+
     paths = []
     for ext in FORMATS:
         p = out_dir / f"{stem}.{ext}"
-        tmp = p.with_name(f".{p.name}.tmp")
-        fig.savefig(tmp, dpi=DPI, format=ext, metadata={"Software": "nscli"} if ext == "png" else None)
-        tmp.replace(p)
+        buf = io.BytesIO()
+        fig.savefig(buf, dpi=DPI, format=ext, metadata={"Software": "nscli"} if ext == "png" else None)
+        atomic_write(p, buf.getvalue(), root=root, what=what)
         paths.append(p)
     return paths
 
@@ -286,8 +291,10 @@ FIGURES = {"activation": fig_activation, "torques": fig_torques, "leak": fig_lea
            "energies": fig_energies}
 
 
-def plot_runs(runs: list[RunData], out_dir: Path, only: list[str] | None = None) -> list[Path]:
-    """Write the figures of the runs of one scenario into ``out_dir``; returns the files."""
+def plot_runs(runs: list[RunData], out_dir: Path, only: list[str] | None = None, root: Path | None = None,
+              what: str = "--out") -> list[Path]:
+    """Write the figures of the runs of one scenario into ``out_dir``; returns the files.
+    ``root``/``what``: as for :func:`nscli.writing.atomic_write`."""
     names = {r.name for r in runs}
     if len(names) != 1:
         raise ValueError(f"runs of one scenario only, got {sorted(names)}")
@@ -297,7 +304,7 @@ def plot_runs(runs: list[RunData], out_dir: Path, only: list[str] | None = None)
             continue
         fig = make(runs)
         if fig is not None:
-            out += _save(fig, Path(out_dir), stem)
+            out += _save(fig, Path(out_dir), stem, root, what)
     return out
 
 
@@ -367,5 +374,5 @@ def fig_comparison(runs: list[RunData]):
     return fig
 
 
-def plot_comparison(runs: list[RunData], out_dir: Path, stem: str = "comparison") -> list[Path]:
-    return _save(fig_comparison(runs), Path(out_dir), stem)
+def plot_comparison(runs: list[RunData], out_dir: Path, stem: str = "comparison", root: Path | None = None) -> list[Path]:
+    return _save(fig_comparison(runs), Path(out_dir), stem, root)

@@ -9,7 +9,9 @@ baselines, into a folder laid out as nscli looks for things from there::
     DIR/results/constraints.txt        the library versions they were made with (pip install -c)
 
 The plan is made and checked before anything is written: a file that exists with other
-content is refused (unless ``force``), an identical one is left alone.
+content is refused (unless ``force``), an identical one is left alone; DIR may be a
+symbolic link, but nothing below it that would be written (``scenarios/``,
+``results/baselines/<run>/``, a file) may be one (:func:`nscli.writing.check_output`).
 """
 
 from __future__ import annotations
@@ -57,6 +59,11 @@ def plan(names: list[str], dest: Path, force: bool = False) -> list[Copy]:
     for src, rel in list(pairs):  # a scenario's own robot files (`robot.urdf:` beside the data)
         if src.suffix in (".yaml", ".yml") and rel.parent == _data.USER_SCENARIOS:
             pairs.extend(_robot_files(src, rel))
+    from .writing import check_output
+
+    rels = list(dict.fromkeys(rel for _, rel in pairs))
+    check_output(dest, children=tuple(dict.fromkeys(str(r.parent) for r in rels if r.parent.parts)),
+                 files=tuple(str(r) for r in rels), what="--dir")  # nothing through a link, nor into a file
     out: list[Copy] = []
     seen: set[Path] = set()
     for src, rel in pairs:
@@ -126,5 +133,5 @@ def copy(copies: list[Copy], dest: Path) -> list[Copy]:
 
     written = [c for c in copies if c.state in ("new", "replace")]
     for c in written:
-        atomic_write(dest / c.target, c.source.read_bytes())
+        atomic_write(dest / c.target, c.source.read_bytes(), root=dest, what="--dir")
     return written

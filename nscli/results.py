@@ -153,13 +153,14 @@ def parquet_bytes(frame: pd.DataFrame) -> bytes:
     return buf.getvalue()
 
 
-def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes) -> tuple[Path, Path]:
+def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes, root: Path | None = None) -> tuple[Path, Path]:
     """Write a rendered run as one folder, atomically (:func:`nscli.writing.replace_folder`):
-    a reader sees the previous run's metrics.json and timeseries.parquet or these, never a mix."""
+    a reader sees the previous run's metrics.json and timeseries.parquet or these, never a mix.
+    ``root``: the output folder ``out_dir`` lies below (no link between them, checked again)."""
     mpath = out_dir / "metrics.json"
     tpath = out_dir / "timeseries.parquet"
     text = json.dumps(doc, indent=2, sort_keys=False, allow_nan=True) + "\n"
-    replace_folder(out_dir, {tpath.name: parquet, mpath.name: text.encode()})
+    replace_folder(out_dir, {tpath.name: parquet, mpath.name: text.encode()}, root=root)
     return mpath, tpath
 
 
@@ -170,8 +171,9 @@ def estimated_bytes(sc) -> int:
     return 8 * columns * (sc.sim.steps + 1) + (256 << 10)
 
 
-def write_run(res: RunResult, out_dir: Path) -> tuple[Path, Path, dict[str, Any]]:
-    """Write both files of a run into ``out_dir``; returns their paths and the summary."""
+def write_run(res: RunResult, out_dir: Path, root: Path | None = None) -> tuple[Path, Path, dict[str, Any]]:
+    """Write both files of a run into ``out_dir`` (below ``root``: :func:`write_rendered`);
+    returns their paths and the summary."""
     doc, parquet = render_run(res)
-    mpath, tpath = write_rendered(out_dir, doc, parquet)
+    mpath, tpath = write_rendered(out_dir, doc, parquet, root)
     return mpath, tpath, doc

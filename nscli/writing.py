@@ -10,6 +10,15 @@
 - :func:`check_output`: before anything is simulated, the output location must be, or be
   creatable as, a writable folder with room for the estimated bytes; names must be
   valid (no NUL, components of at most 255 bytes).
+
+Symbolic links: a path the user names (``--out DIR``, ``--json FILE``, ``--dir``, a run
+folder given to ``nscli plot``) is taken as given, links included: ``--out`` may be a link
+to a folder elsewhere, a FILE that is a link has the file it points to written
+(:func:`named_file`). Nothing nscli adds below such a path (``<scenario>/<method>/``,
+``comparison.csv``, ``runs/<run-id>/``, ``figures/``, a baseline) may be a link: the results
+would land outside the folder the user named. :func:`check_links` refuses them before
+anything is simulated, and :func:`atomic_write` / :func:`replace_folder` given ``root``
+again when they write.
 """
 
 from __future__ import annotations
@@ -48,9 +57,14 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder."""
+def atomic_write(path: Path, data: bytes, root: Path | None = None, what: str = "--out") -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder.
+
+    ``root``: the folder the user named that ``path`` lies below; no component of ``path``
+    below it may be a symbolic link (:func:`check_links`), checked before anything is written."""
     path = Path(path)
+    if root is not None:
+        check_links(root, (_relative(root, path, what),), what=what)
     path.parent.mkdir(parents=True, exist_ok=True)
     _clean_stale_files(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
@@ -135,12 +149,17 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
-def replace_folder(folder: Path, files: dict[str, bytes]) -> None:
+def replace_folder(folder: Path, files: dict[str, bytes], root: Path | None = None, what: str = "--out") -> None:
     """Make ``folder`` hold exactly ``files`` (name -> bytes), all at once (see the module doc).
 
     Whatever else the old folder held (a recording or figures of the previous run) goes
-    with it: the folder is one run."""
+    with it: the folder is one run. ``root`` as for :func:`atomic_write`; a link at
+    ``folder`` itself is refused either way (it would be replaced, or written through)."""
     folder = Path(folder)
+    if root is not None:
+        check_links(root, (_relative(root, folder, what),), what=what)
+    if folder.is_symlink():
+        raise link_error(folder, what)
     folder.parent.mkdir(parents=True, exist_ok=True)
     _clean_stale_folders(folder)
     stage = Path(tempfile.mkdtemp(prefix=f".{folder.name}.{os.getpid()}.", suffix=".partial", dir=folder.parent))
@@ -155,8 +174,10 @@ def replace_folder(folder: Path, files: dict[str, bytes]) -> None:
         if not folder.exists():
             os.rename(stage, folder)
             return
-        if not folder.is_dir() or folder.is_symlink():
-            raise OutputError(folder, "exists and is not a folder; remove it or choose another --out")
+        if folder.is_symlink():
+            raise link_error(folder, what)
+        if not folder.is_dir():
+            raise OutputError(folder, f"exists and is not a folder; remove it or choose another {what}")
         if _exchange(stage, folder):  # stage now holds the old run
             shutil.rmtree(stage, ignore_errors=True)
             return
@@ -196,31 +217,109 @@ def check_name(path: Path) -> None:
                                     f"file systems take at most {NAME_MAX}")
 
 
-def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = (), what: str = "--out") -> None:
+def _link_target(p: Path) -> str:
+    try:
+        return _printable(os.readlink(p))
+    except OSError:  # pragma: no cover - it was a link a moment ago
+        return "?"
+
+
+def link_error(p: Path, what: str = "--out") -> OutputError:
+    """A symbolic link where nscli would write below ``what``: where it points, what to do."""
+    to = _link_target(p)
+    gone = "" if p.exists() else ", which does not exist"
+    return OutputError(p, f"is a symbolic link (to {to}{gone}); nscli does not write through links below {what}, "
+                          f"the results would land outside it: remove the link (what it points to is left alone) "
+                          f"or choose another {what} ({what} itself may be a link)")
+
+
+def _relative(root: Path, path: Path, what: str) -> Path:
+    try:
+        return Path(path).relative_to(root)
+    except ValueError:
+        raise OutputError(path, f"lies outside {what} {root}") from None
+
+
+def check_links(root: Path, paths=(), owned=(), what: str = "--out") -> None:
+    """No component of ``root/p`` below ``root`` (``root`` itself may be one) is a symbolic
+    link, for each sub-path ``p`` of ``paths`` and ``owned``; and no entry of an ``owned``
+    folder (one whose entries are all nscli's: a sweep's ``runs/``, ``figures/``) is one.
+
+    Each path is looked at with lstat, component by component, never through a link."""
+    root = Path(root)
+    for rel in (*paths, *owned):
+        rel = Path(rel)
+        if rel.is_absolute() or ".." in rel.parts:
+            raise OutputError(root / rel, f"lies outside {what} {root}")
+        p = root
+        for part in rel.parts:
+            p = p / part
+            if p.is_symlink():
+                raise link_error(p, what)
+            if not p.exists():
+                break  # nothing below a missing folder
+    for rel in owned:
+        d = root / rel
+        if not d.is_dir():
+            continue
+        with os.scandir(d) as entries:
+            for e in entries:
+                if e.is_symlink():
+                    raise link_error(Path(e.path), what)
+
+
+def named_file(path: Path, what: str) -> Path:
+    """A file the user named (``--json FILE``, ``-o FILE``, ``--rerun FILE``), checked before
+    anything runs: not a folder, its folder writable (:func:`check_output`). A symbolic link
+    there is followed: the path it points to comes back (written atomically, the link kept);
+    a link to nothing is refused."""
+    path = Path(path)
+    check_name(path)
+    if path.is_symlink():
+        target = Path(os.path.realpath(path))
+        if not target.exists():
+            raise OutputError(path, f"is a symbolic link to {_link_target(path)}, which does not exist; "
+                                    f"create that file or give another {what} file")
+        path = target
+    if path.is_dir():
+        raise OutputError(path, f"{what}: is a folder; give a file name")
+    check_output(path.parent, what=f"{what} file")
+    return path
+
+
+def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = (), what: str = "--out",
+                 files: tuple[str, ...] = (), owned: tuple[str, ...] = ()) -> None:
     """Check, before simulating, that ``root`` is or can be a writable folder with room for
-    ``need_bytes``; ``children`` are the sub-paths that will be written below it.
+    ``need_bytes``; ``children`` are the folders, ``files`` the files that will be written
+    below it (sub-paths), ``owned`` folders whose entries are all nscli's. None of them may
+    be, or lie below, a symbolic link (:func:`check_links`; ``root`` itself may be one).
 
     Nothing is left behind: folders created for the probe are removed again."""
     root = Path(root)
     check_name(root)
-    for c in children:
+    for c in (*children, *files, *owned):
         check_name(root / c)
     existing = root
     while not existing.exists():
         if existing.is_symlink():
-            raise OutputError(existing, "is a dangling symbolic link")
+            raise OutputError(existing, f"is a symbolic link to {_link_target(existing)}, which does not exist; "
+                                        f"create that folder, remove the link or choose another {what}")
         if existing.parent == existing:
             break
         existing = existing.parent
     if not existing.is_dir():
         why = "is a file, not a folder" if existing == root else f"lies below {existing}, which is a file, not a folder"
         raise OutputError(root, f"{why}; choose another {what}")
-    for c in children:  # a run folder's path must not run into a file either
+    check_links(root, (*children, *files), owned, what)
+    for c in (*children, *owned, *(Path(f).parent for f in files)):  # no folder's path runs into a file
         p = root
         for part in Path(c).parts:
             p = p / part
             if p.exists() and not p.is_dir():
                 raise OutputError(p, f"is a file where a results folder goes; remove it or choose another {what}")
+    for f in files:
+        if (root / f).is_dir():
+            raise OutputError(root / f, f"is a folder where nscli writes a file; remove it or choose another {what}")
     created = []
     p = root
     while not p.exists():
@@ -244,4 +343,5 @@ def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = ()
         raise OutputError(root, f"has {free / 1e6:.1f} MB free; the results need about {need_bytes / 1e6:.1f} MB")
 
 
-__all__ = ["NAME_MAX", "OutputError", "atomic_write", "check_name", "check_output", "replace_folder"]
+__all__ = ["NAME_MAX", "OutputError", "atomic_write", "check_links", "check_name", "check_output", "link_error",
+           "named_file", "replace_folder"]

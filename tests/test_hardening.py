@@ -548,6 +548,216 @@ def test_shipped_scenarios_are_accurate_at_their_step():
         assert est.status == "ok" and est.rho < 1, (f.name, est)
 
 
+# --------------------------------------------------------------------------- 11. symbolic links
+# The rule (README "Output files"): a path the user names (--out, --json FILE, -o FILE,
+# --rerun FILE, --dir, a RUN_DIR) is taken as given, links included; nothing nscli adds below
+# it may be a symbolic link. Each case plants a link to a folder (or file) outside, and the
+# command must be refused before it simulates (the simulation is replaced by a trap), with
+# exit 1, a message naming the link and where it points, and nothing written at the target.
+
+
+@pytest.fixture
+def trap(monkeypatch):
+    """Replace what each command would do after its output checks by a recorder."""
+    called: list[str] = []
+
+    def make(name):
+        def boom(*a, **k):
+            called.append(name)
+            raise RuntimeError(f"{name} ran although the output should have been refused")
+        return boom
+
+    for target in ("nscli.cli.progress.RunProgress.simulate", "nscli.sweep.run_sweep", "nscli.check.check",
+                   "nscli.plots.plot_runs", "nscli.report_page.collect"):
+        monkeypatch.setattr(target, make(target.rsplit(".", 1)[-1]))
+    return called
+
+
+def refused(r, link: Path, called: list[str], outside: Path) -> None:
+    clean(r)
+    assert r.exit_code == 1, r.output
+    assert not called, f"{called} ran before the refusal: {r.output}"
+    msg = " ".join(r.output.split())
+    assert f"{link}: is a symbolic link (to {os.readlink(link)}" in msg, r.output
+    assert "remove the link" in msg, r.output
+    assert files_under(outside) == set(), files_under(outside)  # nothing written where it points
+
+
+@pytest.fixture
+def outside(tmp_path):
+    d = tmp_path / "elsewhere"
+    d.mkdir()
+    return d
+
+
+@pytest.mark.parametrize("where", ["slider_wall", "slider_wall/continuous"])
+def test_run_refuses_a_link_below_out(tmp_path, outside, trap, where):
+    f = scenario(tmp_path, SLIDER)
+    out = tmp_path / "out"
+    link = out / where
+    link.parent.mkdir(parents=True)
+    link.symlink_to(outside, target_is_directory=True)
+    r = invoke("run", f, "--out", out, "--duration", "0.01")
+    refused(r, link, trap, outside)
+    assert link.is_symlink() and os.readlink(link) == str(outside)  # left as it was
+
+
+def test_compare_refuses_a_link_where_its_files_go(tmp_path, outside, trap):
+    f = scenario(tmp_path, SLIDER)
+    out = tmp_path / "out"
+    (out / "slider_wall").mkdir(parents=True)
+    for name in ("comparison.csv", "comparison.png", "comparison.rrd"):
+        link = out / "slider_wall" / name
+        link.symlink_to(outside / name)
+        r = invoke("compare", f, "--methods", "continuous,dls", "--out", out, "--duration", "0.01")
+        refused(r, link, trap, outside)
+        link.unlink()
+    # comparison.png is not written with --no-figure, comparison.rrd not with --rerun FILE: no refusal for them
+    (out / "slider_wall" / "comparison.png").symlink_to(outside / "x.png")
+    (out / "slider_wall" / "comparison.rrd").symlink_to(outside / "x.rrd")
+    r = invoke("compare", f, "--methods", "continuous", "--out", out, "--duration", "0.01", "--no-figure",
+               "--rerun", tmp_path / "c.rrd")
+    assert trap == ["simulate"], r.output
+
+
+@pytest.mark.parametrize("where", ["sw", "sw/runs", "sw/runs/some-run", "sw/figures", "sw/table.csv"])
+def test_sweep_refuses_a_link_below_out(tmp_path, outside, trap, where):
+    f = scenario(tmp_path, SLIDER)
+    out = tmp_path / "out"
+    link = out / where
+    link.parent.mkdir(parents=True, exist_ok=True)
+    link.symlink_to(outside, target_is_directory=True)
+    r = invoke("sweep", f, "--name", "sw", "--out", out, "--duration", "0.01", "--workers", "1")
+    refused(r, link, trap, outside)
+
+
+def test_check_update_refuses_a_link_in_the_baselines(tmp_path, outside, trap):
+    b = tmp_path / "b"
+    for link in (b / "slider_wall", b / "slider_wall" / "dls.json"):
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(outside / "x")
+        r = invoke("check", SCEN / "suite.yaml", "--update", "--baselines", b, "--only", "slider_wall/dls")
+        refused(r, link, trap, outside)
+        link.unlink()
+    # a baseline below a link is not written either when it goes there during the run
+    (b / "slider_wall").rmdir()
+    (b / "slider_wall").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(writing.OutputError, match="is a symbolic link"):
+        from nscli.check.report import write_report
+
+        write_report(b / "slider_wall" / "dls.json", b"{}", root=b)
+    assert files_under(outside) == set()
+
+
+@pytest.fixture(scope="module")
+def one_run(tmp_path_factory):
+    """OUT/slider_wall/dls of a 0.01 s run (copied by each test that changes it)."""
+    d = tmp_path_factory.mktemp("one_run")
+    r = invoke("run", scenario(d, SLIDER), "--out", d / "out", "--duration", "0.01", "--method", "dls")
+    assert r.exit_code == 0, r.output
+    return d / "out"
+
+
+def test_plot_refuses_a_link_where_the_figures_go(tmp_path, outside, trap, one_run):
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(one_run, out)
+    run = out / "slider_wall" / "dls"
+    link = run / "figures"
+    link.symlink_to(outside, target_is_directory=True)
+    for args in ((run,), (out,), (out / "slider_wall",)):  # a run folder, found below OUT, below OUT/<scenario>
+        r = invoke("plot", *args, "--only", "torques")
+        refused(r, link, trap, outside)
+    link.unlink()
+    (run / "figures").mkdir()
+    link = run / "figures" / "torques.svg"
+    link.symlink_to(outside / "t.svg")
+    r = invoke("plot", run, "--only", "torques")
+    refused(r, link, trap, outside)
+    # below OUT (nscli plot OUT), the scenario folder is one plot found, not one the user typed
+    link.unlink()
+    (run / "figures").rmdir()
+    moved = tmp_path / "moved"
+    (out / "slider_wall").rename(moved)
+    (out / "slider_wall").symlink_to(moved, target_is_directory=True)
+    r = invoke("plot", out, "--only", "torques")
+    refused(r, out / "slider_wall", trap, outside)
+    assert not (moved / "dls" / "figures").exists()
+
+
+def test_init_refuses_a_link_below_dir(tmp_path, outside):
+    # arm4c_circle.yaml is copied with its robots/arm4c.urdf (written after it)
+    for i, where in enumerate(("scenarios", "scenarios/arm4c_circle.yaml", "robots", "robots/arm4c.urdf")):
+        dest = tmp_path / f"proj{i}"
+        link = dest / where
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(outside / "x") if "." in where else link.symlink_to(outside, target_is_directory=True)
+        r = invoke("init", "arm4c_circle", "--dir", dest)
+        refused(r, link, [], outside)
+        assert files_under(dest) == {where, where.split("/")[0]}  # nothing written
+
+
+def test_links_the_user_names_are_followed(tmp_path, outside):
+    """--out, --dir and -o FILE may be links: what they point to is written, the link kept."""
+    f = scenario(tmp_path, SLIDER)
+    (tmp_path / "out").symlink_to(outside, target_is_directory=True)
+    r = invoke("run", f, "--out", tmp_path / "out", "--duration", "0.01", "--method", "dls")
+    assert r.exit_code == 0, r.output
+    assert (outside / "slider_wall" / "dls" / "metrics.json").is_file()
+    page = outside / "page.html"
+    page.write_text("old")
+    (tmp_path / "report.html").symlink_to(page)
+    r = invoke("report", outside / "slider_wall", "-o", tmp_path / "report.html")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "report.html").is_symlink() and page.read_text().startswith("<!DOCTYPE html>")
+    (tmp_path / "proj").symlink_to(outside, target_is_directory=True)
+    r = invoke("init", "slider_wall", "--dir", tmp_path / "proj")
+    assert r.exit_code == 0, r.output
+    assert (outside / "scenarios" / "slider_wall.yaml").is_file()
+
+
+def test_a_link_the_user_names_to_nothing_is_refused(tmp_path, outside, trap):
+    f = scenario(tmp_path, SLIDER)
+    gone = tmp_path / "gone.rrd"
+    gone.symlink_to(outside / "missing" / "x.rrd")
+    for args in (("run", f, "--out", tmp_path / "o", "--duration", "0.01", "--rerun", gone),
+                 ("check", SCEN / "suite.yaml", "--only", "slider_wall/dls", "--json", gone),
+                 ("report", tmp_path, "-o", gone)):
+        r = invoke(*args)
+        clean(r)
+        assert r.exit_code == 1 and f"{gone}: is a symbolic link to {outside / 'missing' / 'x.rrd'}, which does not " \
+            "exist" in " ".join(r.output.split()), r.output
+        assert not trap and files_under(outside) == set() and not (tmp_path / "o").exists(), r.output
+
+
+def test_writers_check_again_when_they_write(tmp_path, outside):
+    """A link planted while a run simulates: the write is refused, nothing lands outside."""
+    root = tmp_path / "out"
+    (root / "s").mkdir(parents=True)
+    (root / "s" / "m").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(writing.OutputError, match=r"s/m: is a symbolic link"):
+        writing.replace_folder(root / "s" / "m", {"metrics.json": b"x"})  # root not given: the folder itself
+    (root / "t").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(writing.OutputError, match=r"out/t: is a symbolic link"):
+        writing.replace_folder(root / "t" / "m", {"metrics.json": b"x"}, root=root)
+    with pytest.raises(writing.OutputError, match=r"out/t: is a symbolic link"):
+        writing.atomic_write(root / "t" / "comparison.csv", b"x", root=root)
+    (root / "s" / "c.csv").symlink_to(outside / "c.csv")
+    with pytest.raises(writing.OutputError, match=r"c.csv: is a symbolic link"):
+        writing.atomic_write(root / "s" / "c.csv", b"x", root=root)
+    assert files_under(outside) == set()
+    from nscli.sweep.storage import write_outcome
+
+    (root / "sw" / "runs").mkdir(parents=True)
+    spec = type("Spec", (), {"run_id": "r1"})()
+    (root / "sw" / "runs" / "r1").symlink_to(outside, target_is_directory=True)
+    (outside / "run.json").write_text("kept")
+    with pytest.raises(writing.OutputError, match=r"runs/r1: is a symbolic link"):
+        write_outcome(root / "sw", "sw", spec, None, "serial")
+    assert (outside / "run.json").read_text() == "kept"  # not removed through the link
+
+
 @pytest.mark.parametrize("cmd", ["run", "validate", "compare", "bench", "sweep", "check"])
 def test_a_folder_as_input_is_refused_by_the_loader(tmp_path, cmd):
     r = invoke(cmd, ".", cwd=tmp_path)

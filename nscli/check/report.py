@@ -237,12 +237,13 @@ def write_baseline(suite: Suite, c: RunCheck, outcome: Outcome) -> RunCheck:
     if c.baseline_problem and "newer" in c.baseline_problem:
         return replace(c, baseline_problem=f"{c.baseline_problem}; not overwritten (delete it to replace it)")
     doc = baseline_document(c.spec, outcome.doc, suite.file)
-    write_report(c.baseline_file, (json.dumps(doc, indent=2) + "\n").encode())
+    write_report(c.baseline_file, (json.dumps(doc, indent=2) + "\n").encode(), root=suite.baselines)
     return replace(c, written=True, baseline_problem=None)
 
 
-def write_report(path: Path, data: bytes) -> None:
-    """Atomically (nscli.results.atomic_write), readable like any file the user creates."""
+def write_report(path: Path, data: bytes, root: Path | None = None) -> None:
+    """Atomically (nscli.results.atomic_write; ``root``: no link below it on the way to ``path``),
+    readable like any file the user creates."""
     from ..results import atomic_write
 
-    atomic_write(path, data)  # which gives it the usual mode
+    atomic_write(path, data, root=root, what="--baselines folder" if root is not None else "--out")  # the usual mode

@@ -70,18 +70,20 @@ def _baseline_message(rep: chk.CheckReport) -> str:
     return "\n".join(r.baseline_problem or "" for r in bad)
 
 
-def _check_targets(s: chk.Suite, json_out: Path | None, junit_out: Path | None, update: bool) -> None:
-    """Before running anything: the report files and (with --update) the baselines folder are writable."""
-    from ..writing import OutputError, check_output
+def _check_targets(s: chk.Suite, json_out: Path | None, junit_out: Path | None,
+                   update: bool) -> tuple[Path | None, Path | None]:
+    """Before running anything: the report files and (with --update) the baselines folder of the
+    runs ``s`` holds are writable, without a symbolic link below it where a baseline goes. Returns
+    the report files to write (a link given as FILE followed: :func:`nscli.writing.named_file`)."""
+    from ..writing import check_output, named_file
 
-    for opt, f in (("--json", json_out), ("--junit", junit_out)):
-        if f is None:
-            continue
-        if f.is_dir():
-            raise OutputError(f, f"{opt}: is a folder; give a file name")
-        check_output(f.parent, what=f"{opt} file")
+    json_out, junit_out = (named_file(f, opt) if f is not None else None
+                           for opt, f in (("--json", json_out), ("--junit", junit_out)))
     if update:
-        check_output(s.baselines, what="--baselines folder")
+        check_output(s.baselines, children=tuple(dict.fromkeys(r.id for r in s.runs)),
+                     files=tuple(str(s.baseline_file(r).relative_to(s.baselines)) for r in s.runs),
+                     what="--baselines folder")
+    return json_out, junit_out
 
 
 @click.command("check")
@@ -128,11 +130,11 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
     if update and _data.in_installed_package(s.baselines):
         raise click.ClickException(f"--update would write into the installed nscli package ({s.baselines}); copy the "
                                    "suite first (`nscli init`, then `nscli check --update` there) or give --baselines DIR")
-    _check_targets(s, json_out, junit_out, update)
     try:
         total = len(s.select(only).runs)
     except chk.SuiteError as exc:
         raise click.BadParameter(exc.message, param_hint="--only") from None
+    json_out, junit_out = _check_targets(s.select(only), json_out, junit_out, update)
     done = [0]
 
     def progress(o: chk.Outcome) -> None:

@@ -17,6 +17,7 @@ from .options import (
     accuracy_warnings,
     allow_coarse_option,
     duration_option,
+    named_files,
     out_option,
     parse_methods,
     preflight,
@@ -55,7 +56,12 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     """
     check_single(mcap, "mcap", len(methods))
     loaded = [load_scenario(scenario, overrides(m, duration, allow_coarse)) for m in methods]
-    preflight(out, loaded)
+    name = loaded[0].name
+    mine = ["comparison.csv"] + (["comparison.png", "comparison.svg"] if figure else []) + \
+        ([] if rerun else [COMPARE_RERUN_FILE])  # written (--rerun), or removed as stale
+    preflight(out, loaded, files=tuple(f"{name}/{f}" for f in mine))
+    given = named_files(rerun=rerun, mcap=mcap)
+    rerun, mcap = given["rerun"], given["mcap"]
     accuracy_warnings(loaded[:1])
     flat: dict[str, dict] = {}
     runs: list[RunData] = []
@@ -66,7 +72,7 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
             earlier = earlier_recordings(folder, None, mcap)
-            _, _, doc = write_run(res, folder)
+            _, _, doc = write_run(res, folder, root=out)
             for line in export_run(res, doc, folder, None, mcap, prog, earlier):
                 con.print(line)
             f = flatten(doc["metrics"])
@@ -75,12 +81,14 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
             runs.append(RunData.from_result(res, doc))
             diverged |= res.diverged
             prog.advance()
-        name = loaded[0].name
         written: list[str] = []
         rpath = target(rerun, out / name, COMPARE_RERUN_FILE)
         if rpath is not None:
             from ..recording.rerun_log import write_rrd
+            from ..writing import check_links
 
+            if not rerun:  # OUT/<scenario>/comparison.rrd: nscli's name, again no link on the way
+                check_links(out, (rpath.relative_to(out),))
             with prog.phase(f"writing {rpath.name}"):
                 write_rrd(runs, rpath)
             written.append(str(rpath))
@@ -92,7 +100,7 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
             from ..plots import plot_comparison
 
             with prog.phase("drawing comparison figure"):
-                written += [str(p) for p in plot_comparison(runs, out / name)]
+                written += [str(p) for p in plot_comparison(runs, out / name, root=out)]
     from .. import comparison
 
     levels = runs[0].doc["metrics"]["levels"] if runs and runs[0].doc else {}
@@ -100,7 +108,7 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     con.print(report.compare_table(name, methods, flat, keys, {k: comparison.label(k, levels) for k in keys}))
     frame = pd.DataFrame([{"method": m, **flat[m]} for m in methods])
     path = out / name / "comparison.csv"
-    atomic_write(path, frame.to_csv(index=False).encode())
+    atomic_write(path, frame.to_csv(index=False).encode(), root=out)
     con.print(f"wrote {path}")
     for w in written:
         con.print(w if w.startswith("removed ") else f"wrote {w}")

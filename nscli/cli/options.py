@@ -79,8 +79,9 @@ def accuracy_warnings(loaded) -> None:
             click.echo(f"{sc.file}: {line}", err=True)
 
 
-def preflight(out: Path, loaded) -> None:
-    """Before the first simulation: run folders distinct, the output location writable with room."""
+def preflight(out: Path, loaded, files: tuple[str, ...] = ()) -> None:
+    """Before the first simulation: run folders distinct, the output location writable with room,
+    no symbolic link below it where a run folder (or one of ``files``, sub-paths of ``out``) goes."""
     from ..errors import NscliError
     from ..results import estimated_bytes
     from ..writing import check_output
@@ -94,4 +95,12 @@ def preflight(out: Path, loaded) -> None:
                              "of them another `name`")
         seen[key] = sc.file
     check_output(out, sum(estimated_bytes(sc) for sc in loaded),
-                 tuple(f"{sc.name}/{sc.method}" for sc in loaded))
+                 tuple(f"{sc.name}/{sc.method}" for sc in loaded), files=files)
+
+
+def named_files(**values: str | None) -> dict[str, str | None]:
+    """``--rerun FILE`` / ``--mcap FILE`` as the files to write (:func:`nscli.writing.named_file`:
+    checked, a link followed); None and "" (no FILE: the default beside metrics.json) unchanged."""
+    from ..writing import named_file
+
+    return {k: str(named_file(Path(v), f"--{k}")) if v else v for k, v in values.items()}

@@ -39,6 +39,13 @@ def expand(paths: tuple[Path, ...]) -> list[Path]:
     return seen
 
 
+def _named_base(folder: Path, named: list[Path]) -> Path:
+    """The deepest folder on a path the user typed (a RUN_DIR, --out) that ``folder`` lies
+    below: what nscli adds below it must not be a symbolic link (nscli.writing.check_links)."""
+    typed = {q for n in named for q in (n, *n.parents)}
+    return next((a for a in (folder, *folder.parents) if a in typed), folder.parent)
+
+
 @click.command("plot")
 @click.argument("run_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -61,8 +68,9 @@ def plot_cmd(run_dirs: tuple[Path, ...], out: Path | None, only: str | None) -> 
       nscli run scenarios/planar3_singularity.yaml --method discontinuous
       nscli plot results/runs/planar3_singularity/continuous results/runs/planar3_singularity/discontinuous
     """
-    from ..plots import FIGURES, plot_runs
+    from ..plots import FIGURES, FORMATS, plot_runs
     from ..recording import RunData
+    from ..writing import check_output
 
     names = None
     if only:
@@ -75,15 +83,25 @@ def plot_cmd(run_dirs: tuple[Path, ...], out: Path | None, only: str | None) -> 
     for d in dirs:
         run = RunData.from_dir(d)
         groups.setdefault(run.name, []).append((d, run))
+    folders: dict[str, tuple[Path, Path]] = {}  # name -> (figures folder, the folder the user named above it)
     for name, items in groups.items():
         if out is not None:
             folder = out / name if len(groups) > 1 else out
         elif len(items) == 1:
             folder = items[0][0] / "figures"
         else:
-            parents = {d.resolve().parent for d, _ in items}
+            same = {d.parent for d, _ in items}  # as typed; else where they are
+            parents = same if len(same) == 1 else {d.resolve().parent for d, _ in items}
             folder = (parents.pop() if len(parents) == 1 else items[0][0].resolve().parent) / "figures"
-        files = plot_runs([r for _, r in items], folder, names)
+        folders[name] = folder, _named_base(folder, [*run_dirs, *([out] if out is not None else [])])
+    what = "--out" if out is not None else "RUN_DIR"
+    for folder, base in folders.values():  # before any figure is drawn
+        rel = folder.relative_to(base)
+        check_output(base, children=(str(rel),) if rel.parts else (), what=what,
+                     files=tuple(str(rel / f"{s}.{e}") for s in (names or FIGURES) for e in FORMATS))
+    for name, items in groups.items():
+        folder, base = folders[name]
+        files = plot_runs([r for _, r in items], folder, names, root=base, what=what)
         click.echo(f"{name}: {len(items)} run(s) -> {folder}")
         for f in files:
             click.echo(f"  wrote {f}")

@@ -33,7 +33,9 @@ def report_cmd(paths: tuple[Path, ...], output: Path, title: str) -> None:
       nscli report results/runs/planar3_singularity reports/nscli.json -o report.html
     """
     from ..report_page import write_report
+    from ..writing import named_file
 
+    output = named_file(output, "--output")  # before reading anything: writable, a link followed
     out, src = write_report(list(paths), output, title)
     scen = len({r.scenario for r in src.runs})
     click.echo(f"wrote {out} ({len(src.runs)} run(s) of {scen} scenario(s), {len(src.checks)} check report(s), "

@@ -16,6 +16,7 @@ from .options import (
     allow_coarse_option,
     duration_option,
     method_option,
+    named_files,
     out_option,
     preflight,
     scenario_args,
@@ -66,6 +67,8 @@ def run_cmd(scenarios: tuple[Path, ...], method: str | None, out: Path, duration
     check_single(mcap, "mcap", len(scenarios))
     loaded = [load_scenario(p, overrides(method, duration, allow_coarse)) for p in scenarios]
     preflight(out, loaded)
+    given = named_files(rerun=rerun, mcap=mcap)
+    rerun, mcap = given["rerun"], given["mcap"]
     accuracy_warnings(loaded)
     con = report.console()
     diverged = False
@@ -74,7 +77,7 @@ def run_cmd(scenarios: tuple[Path, ...], method: str | None, out: Path, duration
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
             earlier = earlier_recordings(folder, rerun, mcap)
-            mpath, tpath, doc = write_run(res, folder)
+            mpath, tpath, doc = write_run(res, folder, root=out)
             extra = export_run(res, doc, folder, rerun, mcap, prog, earlier)
             con.print(report.run_table(doc))
             con.print(f"wrote {mpath} and {tpath.name}")

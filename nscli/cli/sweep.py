@@ -157,7 +157,10 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     root = sw.sweep_root(out, design)
     from ..writing import check_output
 
-    check_output(root)  # writable, not below a file: before anything runs
+    mine = root.name  # OUT/<sweep>/: writable, not below a file, no link below --out: before anything runs
+    check_output(out, children=(mine, f"{mine}/runs") + ((f"{mine}/figures",) if not no_figures else ()),
+                 files=tuple(f"{mine}/{f}" for f in ("sweep.json", "table.parquet", "table.csv")),
+                 owned=(f"{mine}/runs",) + ((f"{mine}/figures",) if not no_figures else ()))
     try:
         signal.signal(signal.SIGTERM, on_term)
         with bar:

@@ -74,7 +74,8 @@ def run_sweep(design: SweepDesign, out: Path, engine: Engine, *, retry_failed: b
         if rec is None or (retry_failed and rec["status"] == FAILED):
             todo.append(s)
     prog.skipped, prog.todo = len(specs) - len(todo), len(todo)
-    results.atomic_write(root / "sweep.json", (json.dumps(_design_doc(design, specs), indent=2, default=str) + "\n").encode())
+    results.atomic_write(root / "sweep.json", (json.dumps(_design_doc(design, specs), indent=2, default=str) + "\n").encode(),
+                         root=root)
     revs: dict[str, str | None] = {}
     if on_start:
         on_start(prog)

@@ -23,7 +23,7 @@ from .values import slug
 def _save(fig: Any, path: Path) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    results.atomic_write(path, buf.getvalue())
+    results.atomic_write(path, buf.getvalue(), root=path.parent.parent)  # no link at figures/ or the file
     return path
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from .. import results
 from ..jobs import DIVERGED, FAILED, OK, Outcome
+from ..writing import check_links
 from .design import SweepDesign
 from .plan import RunSpec
 from .values import slug
@@ -44,6 +45,7 @@ def write_outcome(root: Path, sweep: str, spec: RunSpec, out: Outcome, engine: s
                   git_revision: str | None = None) -> dict:
     """Write one run atomically: timeseries.parquet, metrics.json, then run.json (the marker)."""
     d = runs_dir(root) / spec.run_id
+    check_links(root, (d.relative_to(root),))  # before anything in it is removed or written
     d.mkdir(parents=True, exist_ok=True)
     for stale in d.glob(".*.tmp"):  # left by a killed attempt
         stale.unlink(missing_ok=True)
@@ -51,7 +53,7 @@ def write_outcome(root: Path, sweep: str, spec: RunSpec, out: Outcome, engine: s
     if out.doc is not None and out.timeseries is not None:
         doc = dict(out.doc)
         doc["git_revision"] = git_revision  # of the scenario's checkout here, not on a remote worker
-        results.write_rendered(d, doc, out.timeseries)
+        results.write_rendered(d, doc, out.timeseries, root=root)
     else:
         for f in ("timeseries.parquet", "metrics.json"):
             (d / f).unlink(missing_ok=True)
@@ -74,5 +76,5 @@ def write_outcome(root: Path, sweep: str, spec: RunSpec, out: Outcome, engine: s
         "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "attempt": uuid.uuid4().hex,
     }
-    results.atomic_write(d / RECORD, (json.dumps(rec, indent=2, default=str) + "\n").encode())
+    results.atomic_write(d / RECORD, (json.dumps(rec, indent=2, default=str) + "\n").encode(), root=root)
     return rec

@@ -81,8 +81,8 @@ def write_table(table: pd.DataFrame, root: Path) -> tuple[Path, Path]:
     buf = io.BytesIO()
     _parquet_safe(table).to_parquet(buf, index=False)
     pq, csv = root / "table.parquet", root / "table.csv"
-    results.atomic_write(pq, buf.getvalue())
-    results.atomic_write(csv, table.to_csv(index=False).encode())
+    results.atomic_write(pq, buf.getvalue(), root=root)
+    results.atomic_write(csv, table.to_csv(index=False).encode(), root=root)
     return pq, csv
 
 
