@@ -59,6 +59,10 @@ def _make(target: Path) -> Path:
     runs = [RunData.from_dir(d) for d in dirs]
     if len({r.name for r in runs}) != 1:
         raise NscliError(f"{target}: runs of several scenarios; a recording holds the methods of one scenario")
+    robots = {str(r.scenario.robot.spec.urdf) for r in runs}
+    if len(robots) != 1:  # the recording stores the robot's geometry once for all methods
+        raise NscliError(f"{target}: runs of several robots ({', '.join(sorted(robots))}); "
+                         "a recording holds the methods of one robot")
     write_rrd(runs, dest)
     click.echo(f"wrote {dest} from timeseries.parquet ({', '.join(r.method for r in runs)})")
     return dest

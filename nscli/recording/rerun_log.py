@@ -4,8 +4,13 @@ Written after the loop from :class:`~nscli.recording.data.RunData`, with one
 ``send_columns`` call per signal (never a per-step ``log``). Entity tree, one subtree per
 method ``m`` (a single run is a tree of one)::
 
-    /m/<robot>/...              URDF geometry (rerun's URDF importer, frames "m/<link>";
-                                the collision geometry is hidden in the default view)
+    /m/<robot>/...              URDF geometry of a single run (rerun's URDF importer, frames
+                                "m/<link>"; the collision geometry is hidden in the default view)
+    /robot_model/<robot>/...    a comparison's URDF geometry, stored once for all methods (the
+                                meshes are most of the file) in the frames of the first method;
+                                each method's 3D view draws it in its own frames "m/<link>"
+                                through a blueprint override of every geometry entity's
+                                CoordinateFrame
     /m/tf_root                  attaches the URDF root frame to the entity /m
     /m/joints/<joint>           Transform3D per URDF joint: fixed joints static, movable
                                 joints over sim_time from the recorded q
@@ -126,17 +131,11 @@ class _Writer:
     # --- 3D --------------------------------------------------------------------------
 
     def robot(self) -> None:
+        """The method's kinematic tree: one Transform3D per URDF joint between frames "m/<link>"
+        (the geometry is logged once, by :func:`_geometry`, and drawn in these frames)."""
         rr, rec, m = self.rr, self.rec, self.m
-        from rerun.urdf import UrdfTree
-
         robot = self.run.scenario.robot
-        pkg = _package_path()
-        if pkg and pkg not in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
-            os.environ["ROS_PACKAGE_PATH"] = os.pathsep.join(p for p in (pkg, os.environ.get("ROS_PACKAGE_PATH")) if p)
-        tree = UrdfTree.from_file_path(str(robot.spec.urdf), entity_path_prefix=m, frame_prefix=f"{m}/",
-                                       static_transform_entity_path=f"/{m}/tf_static")
-        # geometry only: every joint transform is logged below, exactly once (fixed: static, movable: over time)
-        rec.send_chunks(tree.stream(include_joint_transforms=False))
+        tree = _urdf_tree(robot.spec.urdf, m, f"{m}/")
         # attach the robot's root frame to the method's entity frame, so a view rooted at /m sees it
         rec.log(f"/{m}/tf_root", rr.Transform3D(translation=[0.0, 0.0, 0.0], quaternion=[0.0, 0.0, 0.0, 1.0],
                                                 parent_frame=f"tf#/{m}", child_frame=f"{m}/{tree.root_link().name}"),
@@ -255,6 +254,53 @@ class _Writer:
         if self.run.doc is not None:
             self.rec.log(f"/{self.m}/summary", self.rr.TextDocument(_summary_markdown(self.run),
                                                                     media_type="text/markdown"), static=True)
+
+
+#: entity of a comparison's robot geometry, stored once for all methods (each method's 3D view
+#: draws it in the method's own frames through a blueprint override of its CoordinateFrame)
+SHARED_GEOMETRY = "robot_model"
+
+
+def _urdf_tree(urdf, prefix: str, frame_prefix: str):
+    """rerun's URDF importer on the robot's URDF (example-robot-data ``package://`` URIs resolved)."""
+    from rerun.urdf import UrdfTree
+
+    pkg = _package_path()
+    if pkg and pkg not in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+        os.environ["ROS_PACKAGE_PATH"] = os.pathsep.join(p for p in (pkg, os.environ.get("ROS_PACKAGE_PATH")) if p)
+    return UrdfTree.from_file_path(str(urdf), entity_path_prefix=prefix, frame_prefix=frame_prefix,
+                                   static_transform_entity_path=f"/{prefix}/tf_static")
+
+
+def _geometry(runs: list[RunData]) -> tuple[object, dict[str, str], str]:
+    """The URDF geometry (visual meshes and collision shapes) as chunks, once: under /m/<robot> for a
+    single run, under /robot_model/<robot> for a comparison; frames "m0/<link>" of the first method.
+    Returns (chunks, {entity path: link frame it is drawn in} (a comparison's; {} for a single
+    run, drawn where it is stored), the entity path of the robot)."""
+    first = runs[0]
+    prefix = SHARED_GEOMETRY if len(runs) > 1 else first.method
+    robot = f"/{prefix}/{_part(_robot_name(first))}"
+    tree = _urdf_tree(first.scenario.robot.spec.urdf, prefix, f"{first.method}/")
+    # geometry only: every joint transform is logged by _Writer.robot, exactly once per method
+    stream = tree.stream(include_joint_transforms=False)
+    if len(runs) == 1:  # drawn where it is stored: no override to make
+        return stream, {}, robot
+    chunks = stream.to_chunks()
+    frames: dict[str, str] = {}
+    for ch in chunks:
+        rb = ch.to_record_batch()
+        if "CoordinateFrame:frame" in rb.schema.names:  # only this column: the others hold the meshes
+            rows = [r for r in rb.column("CoordinateFrame:frame").to_pylist() if r]
+            if rows:
+                frames[ch.entity_path] = rows[-1][0]
+    return chunks, frames, robot
+
+
+def frame_overrides(frames: dict[str, str], first: str, method: str) -> dict[str, str]:
+    """{geometry entity: the frame of ``method`` its link has}: the shared geometry, stored in the
+    frames of method ``first``, drawn in those of ``method`` (a blueprint override per entity)."""
+    head = f"{first}/"
+    return {e: f"{method}/{f[len(head):]}" if f.startswith(head) else f for e, f in frames.items()}
 
 
 def _part(name: str) -> str:
@@ -431,8 +477,12 @@ def camera(run: RunData) -> tuple[list[float], list[float]]:
     return eye.tolist(), center.tolist()
 
 
-def blueprint(runs: list[RunData]):
-    """3D view(s) beside grouped time-series panels (the methods overlaid in each)."""
+def blueprint(runs: list[RunData], frames: dict[str, str], robot: str):
+    """3D view(s) beside grouped time-series panels (the methods overlaid in each).
+
+    ``frames``, ``robot``: the robot geometry's entities with their frames and its entity path, from
+    :func:`_geometry`; in a comparison each method's 3D view shows that one copy in its own frames."""
+    import rerun as rr
     import rerun.blueprint as rrb
 
     first = runs[0]
@@ -476,13 +526,21 @@ def blueprint(runs: list[RunData]):
               ts("controller step [us]", per_method("step_time_us"), 1)]
     if first.saturated is not None:
         joints.append(ts("torque clipped at an effort limit [0/1]", per_method("tau/saturated"), 1))
-    robot = _part(_robot_name(first))
+    shared = len(ms) > 1
     eye, target = camera(first)
-    # the URDF's collision geometry is logged too, hidden by default (nscli's own collision bodies may differ)
-    views3d = [rrb.Spatial3DView(name=f"{m}: robot", origin=f"/{m}",
-                                 contents=["$origin/**", f"- /{m}/summary", f"- /{m}/{robot}/collision_geometries/**"],
+
+    def view3d(m: str):
+        contents = ["$origin/**", f"- /{m}/summary"]
+        overrides = None
+        if shared:  # the one copy of the geometry, drawn in this method's frames
+            contents.append(f"{robot}/**")
+            overrides = {e: rr.CoordinateFrame(f) for e, f in frame_overrides(frames, first.method, m).items()}
+        # the URDF's collision geometry is logged too, hidden by default (nscli's own collision bodies may differ)
+        contents.append(f"- {robot}/collision_geometries/**")
+        return rrb.Spatial3DView(name=f"{m}: robot", origin=f"/{m}", contents=contents, overrides=overrides,
                                  eye_controls=rrb.EyeControls3D(position=eye, look_target=target, eye_up=[0, 0, 1]))
-               for m in ms]
+
+    views3d = [view3d(m) for m in ms]
     left = views3d[0] if len(views3d) == 1 else rrb.Vertical(*views3d)
     docs = [rrb.TextDocumentView(name=f"{m}: metrics", origin=f"/{m}/summary") for m in ms]
     right = rrb.Tabs(
@@ -505,6 +563,11 @@ def write_rrd(runs: list[RunData], path: Path, recording_id: str | None = None) 
     ms = [r.method for r in runs]
     if len(set(ms)) != len(ms):
         raise ValueError(f"one entity tree per method: methods repeat in {ms}")
+    if len(ms) > 1 and SHARED_GEOMETRY in ms:
+        raise ValueError(f"a comparison keeps the robot geometry under /{SHARED_GEOMETRY}: no method may be named so")
+    urdfs = {str(r.scenario.robot.spec.urdf) for r in runs}
+    if len(urdfs) > 1:  # the geometry is stored once: every method must move the same robot
+        raise ValueError(f"one recording holds the methods of one robot: {sorted(urdfs)}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -513,9 +576,11 @@ def write_rrd(runs: list[RunData], path: Path, recording_id: str | None = None) 
     rid = recording_id or ids_of([r.doc or {} for r in runs])  # `nscli view` compares it with metrics.json
     rec = rr.RecordingStream("nscli", recording_id=rid)
     try:
-        rec.save(str(tmp), default_blueprint=blueprint(runs))
+        chunks, frames, robot_path = _geometry(runs)
+        rec.save(str(tmp), default_blueprint=blueprint(runs, frames, robot_path))
         rec.send_recording_name(f"{runs[0].name}: {', '.join(ms)}")
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.send_chunks(chunks)  # the robot's meshes, once whatever the number of methods
         compare = len(runs) > 1
         for k, run in enumerate(runs):
             w = _Writer(rr, rec, run, k if compare else None)
