@@ -150,8 +150,15 @@ def methods() -> dict[str, Entry]:
 
 
 def shipped_methods() -> list[str]:
-    """The shipped methods' names: the default set of ``compare``, ``check`` and ``sweep``."""
+    """The shipped methods' names (``tsid`` included)."""
     return [k for k, e in methods().items() if e.origin == "nscli"]
+
+
+def default_methods() -> list[str]:
+    """The default set of ``compare``, ``sweep`` and suite entries without ``methods``: the
+    shipped methods that declare :attr:`~nscli.projectors.base.Method.in_default_set`
+    (all but ``tsid``, which needs its own environment). Plugin methods run only when named."""
+    return [k for k, e in methods().items() if e.origin == "nscli" and e.cls.in_default_set]
 
 
 def problems() -> list[PluginProblem]:
@@ -167,5 +174,5 @@ def missing_hint(group: str, name: str) -> str:
     return ""
 
 
-__all__ = ["METHOD_GROUP", "TASK_GROUP", "Entry", "PluginProblem", "methods", "missing_hint", "problems", "reload",
-           "shipped_methods", "task_kinds"]
+__all__ = ["METHOD_GROUP", "TASK_GROUP", "Entry", "PluginProblem", "default_methods", "methods", "missing_hint",
+           "problems", "reload", "shipped_methods", "task_kinds"]

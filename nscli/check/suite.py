@@ -146,7 +146,7 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
     file's ``baselines`` folder (relative to the working directory).
     """
     from ..registry import methods as registered
-    from ..registry import shipped_methods
+    from ..registry import default_methods
     from ..scenario import load_scenario
 
     path = Path(path)
@@ -191,7 +191,7 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
             raise SuiteError(f, f"{p}.name", f"must be a folder name (letters, digits, _ . -), got {short(rid)}")
         methods = node.get("methods")
         if methods is None:
-            methods = {m: None for m in shipped_methods()}
+            methods = {m: None for m in default_methods()}
         elif isinstance(methods, list):
             if not all(isinstance(m, str) for m in methods):
                 raise SuiteError(f, f"{p}.methods", f"must be a list of method names, got {short(methods)}")

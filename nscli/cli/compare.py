@@ -14,6 +14,7 @@ from ..scenario import load_scenario
 from . import report
 from .export import check_single, earlier_recordings, export_run, file_option, target
 from .options import (
+    DEFAULT_METHODS_HELP,
     accuracy_warnings,
     allow_coarse_option,
     duration_option,
@@ -29,7 +30,8 @@ from .run import EXIT_DIVERGED, overrides
 @click.command("compare")
 @scenario_arg
 @click.option("--methods", callback=parse_methods, default=None,
-              help="Comma-separated methods; the first is the reference of the ratios. [default: all]")
+              help="Comma-separated methods; the first is the reference of the ratios. "
+                   f"[default: {DEFAULT_METHODS_HELP}]")
 @out_option
 @duration_option
 @file_option("rerun", ".rrd", f"Also write one rerun recording with every method (one entity tree each) to FILE "

@@ -36,6 +36,11 @@ def list_cmd(what: str, folder: Path) -> None:
         for k, e in table.items():
             where = "" if e.origin == "nscli" else f"  [{e.origin}]"
             click.echo(f"{k:{width}s} {e.description}{where}")
+        if what == "methods":
+            others = [k for k in table if k not in registry.default_methods()]
+            click.echo(f"default set (compare, sweep, suite entries without `methods`): "
+                       f"{', '.join(registry.default_methods())}"
+                       + (f"; {', '.join(others)} only when named" if others else ""))
         for p in registry.problems():
             if p.group == group:
                 click.echo(f"left out: {p.origin}: {p.message}")

@@ -49,10 +49,15 @@ method_option = click.option("--method", default=None, callback=_one_method, met
                              help="Override projector.method (`nscli list methods`, plugins included).")
 
 
+#: what ``--methods`` runs when not given (:func:`nscli.registry.default_methods`; a test keeps them equal)
+DEFAULT_METHODS_HELP = ("continuous, discontinuous, dls, hqp, weighted: every shipped method but tsid, which runs "
+                        "only when named (it needs `nscli tsid setup`), as do plugin methods")
+
+
 def parse_methods(ctx, param, value: str | None):
-    """A comma-separated list of methods (default: the shipped ones)."""
+    """A comma-separated list of methods (default: :func:`nscli.registry.default_methods`)."""
     if value is None:
-        return registry.shipped_methods()
+        return registry.default_methods()
     methods = [m.strip() for m in value.split(",") if m.strip()]
     known = registry.methods()
     bad = [m for m in methods if m not in known]

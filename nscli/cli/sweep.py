@@ -17,6 +17,8 @@ from pathlib import Path
 
 import click
 
+from .options import DEFAULT_METHODS_HELP
+
 #: ``nscli.sweep.DEFAULT_OUT`` (not imported here: it pulls in pandas; tests/test_sweep.py checks they agree)
 DEFAULT_OUT = Path("results") / "sweeps"
 
@@ -56,7 +58,7 @@ def _check_methods(methods: list[str] | None) -> None:
 @click.option("--vary", "vary", multiple=True, metavar="KEY=uniform:LO:HI|gaussian:STD",
               help="Seeded random offset of a numeric key (or of each value of a list), one draw per seed.")
 @click.option("--methods", callback=_methods, default=None,
-              help="Comma-separated methods. [default: the sweep file's, else all]")
+              help=f"Comma-separated methods. [default: the sweep file's, else {DEFAULT_METHODS_HELP}]")
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Seeds 0..N-1 of the variations.")
 @click.option("--seed", "base_seed", type=click.IntRange(min=0), default=None, help="Base seed of the variations.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,

@@ -126,6 +126,12 @@ class Method(ABC):
     blends_schedule: ClassVar[bool] = False
     #: its torques already compensate C(q, q') q' (an inverse dynamics): the runner adds no tau_mu
     compensates_coriolis: ClassVar[bool] = False
+    #: run by ``compare``, ``sweep`` and suite entries that name no methods (the default set);
+    #: False: only when named (a method that needs something beyond nscli's own install, as
+    #: ``tsid`` its separate environment). Only shipped methods are in the default set: a
+    #: plugin method runs when named, whatever it says here (installing a plugin must not
+    #: change the runs of a suite or the columns of a comparison)
+    in_default_set: ClassVar[bool] = True
 
     @classmethod
     @abstractmethod

@@ -115,6 +115,9 @@ class Tsid(Method):
     diagnostics = frozenset()
     blends_schedule = False
     compensates_coriolis = True
+    #: only when named (`--methods ...,tsid`, `methods: [tsid]`): it needs its own environment
+    #: (`nscli tsid setup`) and cannot express most shipped scenarios' constraints
+    in_default_set = False
 
     def __init__(self, weights: dict[str, float] | None = None, weight_ratio: float = 1e-3) -> None:
         self.weights = dict(weights or {})

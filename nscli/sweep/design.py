@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import NscliError, did_you_mean
 from ..jobs import METHOD_KEY
 from ..registry import methods as _methods
-from ..registry import shipped_methods
+from ..registry import default_methods
 
 FIGURE_METRICS = ("torque_jump_max", "projected_torque_rate_max", "torque_rate_violations",
                   "levels.*.priority_leak_max", "levels.*.activation_switches", "levels.*.error_final")
@@ -83,7 +83,7 @@ class SweepDesign:
     name: str
     scenarios: tuple[Path, ...]
     grid: tuple[Axis, ...] = ()
-    methods: tuple[str, ...] = field(default_factory=lambda: tuple(shipped_methods()))
+    methods: tuple[str, ...] = field(default_factory=lambda: tuple(default_methods()))
     seeds: tuple[int, ...] = (0,)
     base_seed: int = 0
     variations: tuple[Variation, ...] = ()

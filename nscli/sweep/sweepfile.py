@@ -7,7 +7,7 @@ from typing import Any
 
 from ..errors import did_you_mean, short
 from ..loading import peek_yaml, read_yaml
-from ..registry import shipped_methods
+from ..registry import default_methods
 from .design import FIGURE_METRICS, Axis, CurveFigure, SweepDesign, SweepError
 from .options import _grid_item, _variation
 from .values import dedupe
@@ -79,7 +79,7 @@ def load_sweep_file(path: str | Path) -> SweepDesign:
         seeds = list(range(seeds))
     if not isinstance(seeds, list) or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
         raise SweepError(where, "seeds", f"must be a count >= 1 or a list of integers, got {raw.get('seeds')!r}")
-    methods = raw.get("methods", shipped_methods())
+    methods = raw.get("methods", default_methods())
     if isinstance(methods, str):
         methods = [m.strip() for m in methods.split(",")]
     figs = raw.get("figures") or {}

@@ -1,0 +1,105 @@
+"""The default method set of compare, sweep and suite entries without `methods`, and the
+compare table's rows, ratios and timing fairness.
+
+The default set is written out here (not taken from the registry): the shipped methods that
+run in nscli's own process. tsid (its separate environment) and plugin methods run when named.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from nscli import registry
+from nscli.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+SCEN = ROOT / "scenarios"
+DEFAULT = ["continuous", "discontinuous", "dls", "hqp", "weighted"]
+
+
+def invoke(*args):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture
+def no_tsid(monkeypatch, tmp_path):
+    """No TSID environment anywhere (as on a fresh install)."""
+    monkeypatch.delenv("NSCLI_TSID_PYTHON", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+
+
+# ------------------------------------------------------------------ the default set
+
+
+def test_default_set_is_the_in_process_shipped_methods():
+    assert registry.default_methods() == DEFAULT
+    assert "tsid" in registry.shipped_methods()  # shipped, yet opt-in
+    assert registry.methods()["tsid"].cls.in_default_set is False  # declared by tsid itself
+
+
+def test_plugin_methods_are_not_in_the_default_set():
+    plugins = [k for k, e in registry.methods().items() if e.origin != "nscli"]
+    if not plugins:
+        pytest.skip("no plugin method installed (pip install -e examples/plugins/nscli-example)")
+    for k in plugins:  # the example plugin's classes inherit in_default_set = True
+        assert registry.methods()[k].cls.in_default_set is True
+        assert k not in registry.default_methods()
+
+
+def test_help_texts_name_the_default_set():
+    for cmd in ("compare", "sweep"):
+        out = " ".join(invoke(cmd, "--help").output.split())
+        assert ", ".join(DEFAULT) in out and "tsid, which runs only when named" in out, cmd
+    out = invoke("list", "methods").output
+    assert f"default set (compare, sweep, suite entries without `methods`): {', '.join(DEFAULT)}; tsid" in out
+
+
+@pytest.mark.parametrize("scenario", ["panda_table", "planar4_sim1"])
+def test_compare_without_methods_runs_the_default_set(tmp_path, no_tsid, scenario):
+    """panda_table: tsid refuses its collision constraint; planar4_sim1: tsid could express it,
+    but there is no TSID environment. Both ran tsid by default and exited 1."""
+    r = invoke("compare", scenario, "--duration", 0.01, "--no-figure", "--out", tmp_path)
+    assert r.exit_code == 0, r.output
+    df = pd.read_csv(tmp_path / scenario / "comparison.csv")
+    assert list(df["method"]) == DEFAULT
+    assert sorted(p.name for p in (tmp_path / scenario).iterdir() if p.is_dir()) == DEFAULT
+
+
+def test_compare_still_refuses_tsid_when_named(tmp_path, no_tsid):
+    r = invoke("compare", "planar4_sim1", "--methods", "continuous,tsid", "--duration", 0.01, "--out", tmp_path)
+    assert r.exit_code == 1 and "method tsid needs a TSID environment" in r.output
+
+
+def test_sweep_defaults_to_the_default_set(tmp_path):
+    from nscli import sweep as sw
+
+    assert sw.SweepDesign("s", (SCEN / "slider_wall.yaml",)).methods == tuple(DEFAULT)
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"sweep": 1, "scenarios": [str(SCEN / "slider_wall.yaml")],
+                                 "grid": {"tasks.wall.stiffness": [100, 200]}}))
+    design = sw.load_sweep_file(f)
+    assert design.methods == tuple(DEFAULT)
+    assert sorted({s.method for s in sw.plan(design)}) == DEFAULT
+
+
+def test_suite_entry_without_methods_runs_the_default_set(tmp_path):
+    from nscli import check as chk
+
+    f = tmp_path / "suite.yaml"
+    f.write_text(yaml.safe_dump({"suite": 1, "runs": [{"scenario": str(SCEN / "slider_wall.yaml")},
+                                                      {"scenario": str(SCEN / "planar4_sim1.yaml"),
+                                                       "methods": ["tsid"]}]}))
+    suite = chk.load_suite(f)
+    assert [s.key for s in suite.runs] == [f"slider_wall/{m}" for m in DEFAULT] + ["planar4_sim1/tsid"]
+
+
+def test_shipped_suite_keeps_its_87_runs():
+    from nscli import check as chk
+
+    suite = chk.load_suite(SCEN / "suite.yaml")
+    assert len(suite.runs) == 87 and not any(s.method == "tsid" for s in suite.runs)
