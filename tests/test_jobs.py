@@ -169,6 +169,21 @@ def test_dask_without_workers_cli_message(tmp_path):
     assert "every finished run is kept in" in r.output and "Traceback" not in r.output
 
 
+def test_bench_methods_builds_the_method_override_through_method_override(monkeypatch):
+    """`nscli bench --methods` spells no override key of its own (it wrote "projector.method")."""
+    from nscli.cli import bench as cli_bench
+    from nscli.jobs import job
+
+    seen = []
+    monkeypatch.setattr(job, "METHOD_KEY", "projector.method_as_method_override_spells_it")
+    monkeypatch.setattr(cli_bench, "load_scenario", lambda path, over: seen.append(over) or object())
+    monkeypatch.setattr(cli_bench, "bench_methods", lambda variants, rounds: [])
+    r = CliRunner().invoke(main, ["bench", str(SLIDER), "--methods", "continuous,dls", "--duration", "0.5", "--json"])
+    assert r.exit_code == 0, r.output
+    assert seen == [{"sim.duration": 0.5, "projector.method_as_method_override_spells_it": m}
+                    for m in ("continuous", "dls")]
+
+
 def test_check_and_sweep_build_the_method_override_the_same_way(tmp_path):
     from nscli import check as chk
 

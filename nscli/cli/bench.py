@@ -11,6 +11,7 @@ from rich.table import Table
 from .. import kernels
 from ..bench import bench, bench_methods
 from ..bench import scaling as run_scaling
+from ..jobs import method_override
 from ..scenario import load_scenario
 from . import report
 from .options import duration_option, resolve_scenarios, scenario_file
@@ -68,7 +69,7 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
             names = [m.strip() for m in methods.split(",") if m.strip()]
             results = {}
             for p in paths:
-                variants = [load_scenario(p, {**over, "projector.method": m}) for m in names]
+                variants = [load_scenario(p, {**over, **dict([method_override(m)])}) for m in names]
                 for r in bench_methods(variants, rounds):
                     results[r.scenario] = r.as_dict(variants[0].sim.dt)
             reference = False
