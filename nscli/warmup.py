@@ -8,6 +8,11 @@ job) simulates two steps of two small stacks that call every kernel: a planar ar
 position, orientation and joint tasks, a manipulability constraint and tau_mu; a Panda
 with a collision constraint against a box, a Cartesian pose, a joint limit and a posture.
 It writes nothing; where a robot is missing it does what it can (a warm-up only saves time).
+
+:func:`before_timing` is the warm-up of runs timed against each other in one process
+(``nscli compare``): without it the first method paid the process's first calls (the
+kernels loaded from numba's cache, the first PyBullet client, a solver's first setup) and
+the others showed a "speed-up" of 0.3x to 0.7x in ``loop_time_s`` and ``setup_time_s``.
 """
 
 from __future__ import annotations
@@ -66,4 +71,33 @@ def load_kernels() -> None:
             pass
 
 
-__all__ = ["RUNS", "load_kernels"]
+#: untimed steps of each scenario in :func:`before_timing` (the first calls of every step phase:
+#: tau_mu is zero at rest, so the compensation's kernels are first called in the second step)
+STEPS = 2
+
+
+def before_timing(scenarios) -> None:
+    """Warm this process up for timing ``scenarios`` against each other: the registered
+    warm-up of a worker process (:func:`nscli.jobs.worker.warm_up_once`: the simulation
+    modules and :func:`load_kernels`, as every ``check`` and ``sweep`` worker runs before its
+    first job), then :data:`STEPS` untimed steps of each scenario (its method's and its
+    tasks' first calls: a QP solver's setup, a plugin's kernels, its robot in PyBullet).
+
+    The runs share nothing with the timed ones but the process (each run builds its own
+    controller, state and plant), so the timed runs' metrics are those of runs without a
+    warm-up, bitwise. A failure here is left to the timed run to report.
+    """
+    from dataclasses import replace
+
+    from .jobs.worker import warm_up_once
+    from .runner import simulate
+
+    warm_up_once()
+    for sc in scenarios:
+        try:
+            simulate(replace(sc, sim=replace(sc.sim, duration=STEPS * sc.sim.dt)))
+        except Exception:  # noqa: BLE001 - a warm-up only saves time; the timed run reports what fails
+            pass
+
+
+__all__ = ["RUNS", "STEPS", "before_timing", "load_kernels"]

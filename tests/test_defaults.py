@@ -7,6 +7,7 @@ run in nscli's own process. tsid (its separate environment) and plugin methods r
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pandas as pd
@@ -103,3 +104,47 @@ def test_shipped_suite_keeps_its_87_runs():
 
     suite = chk.load_suite(SCEN / "suite.yaml")
     assert len(suite.runs) == 87 and not any(s.method == "tsid" for s in suite.runs)
+
+
+# ------------------------------------------------------------------ timing fairness of compare
+
+
+def test_compare_warms_up_before_the_first_timed_run(tmp_path, monkeypatch):
+    """The first method's timed run must not pay the process's first calls: the registered
+    warm-up (the kernels from numba's cache) and two untimed steps of every method's run come
+    before the first timed run. (Without, panda_table at 1 s, continuous first: loop_time_s
+    0.270 s against 0.125 s, setup_time_s 78 ms against 17 ms, the first step 79 ms against
+    6.1 ms; medians of 7 processes, README "The compare table".)"""
+    from nscli import runner, warmup
+    from nscli.jobs import worker
+
+    events: list = []
+    real = runner.simulate
+
+    def spy(sc, *args, **kw):
+        events.append((sc.method, sc.sim.steps))
+        return real(sc, *args, **kw)
+
+    monkeypatch.setattr(worker, "_done", set())  # as in a fresh process
+    monkeypatch.setattr(warmup, "load_kernels", lambda: events.append("kernels"))
+    monkeypatch.setattr(runner, "simulate", spy)
+    r = invoke("compare", "slider_wall", "--methods", "hqp,continuous,dls", "--duration", 0.05, "--no-figure",
+               "--out", tmp_path)
+    assert r.exit_code == 0, r.output
+    methods = ["hqp", "continuous", "dls"]
+    assert events == ["kernels", *[(m, 2) for m in methods], *[(m, 50) for m in methods]]
+
+
+def test_compare_metrics_are_bitwise_those_of_run(tmp_path):
+    """The warm-up shares nothing with the timed runs: compare writes the metrics `run` does
+    (a schedule scenario: its Schedule object is reset by each run)."""
+    a, b = tmp_path / "compare", tmp_path / "run"
+    methods = ["continuous", "hqp"]
+    r = invoke("compare", "planar4_priority_swap", "--methods", ",".join(methods), "--duration", 1.4,
+               "--no-figure", "--out", a)
+    assert r.exit_code == 0, r.output
+    for m in methods:
+        assert invoke("run", "planar4_priority_swap", "--method", m, "--duration", 1.4, "--out", b).exit_code == 0
+        got, want = (json.loads((d / "planar4_priority_swap" / m / "metrics.json").read_text()) for d in (a, b))
+        assert got["metrics"]["events"] and got["metrics"] == want["metrics"], m  # the swap at 1.0 s included
+

@@ -48,7 +48,10 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     per method and one column per metric, and the figure comparison.png/.svg (torques
     per method, bars of the headline metrics). --rerun puts all methods into one
     recording, to be scrubbed together (`nscli view OUT/<scenario>`); --mcap writes
-    log.mcap into each run folder.
+    log.mcap into each run folder. The process is warmed up first, untimed (the
+    compiled kernels, two steps of each method), so the timing rows compare the
+    methods, not their order. A ratio over a reference at round-off level (at most
+    the metric's noise floor, its `nscli check` default absolute tolerance) shows n/a*.
 
     \b
     Example:
@@ -64,6 +67,10 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     diverged = False
     con = report.console()
     with RunProgress(con, len(loaded)) as prog:
+        with prog.phase("warming up (untimed)"):
+            from ..warmup import before_timing
+
+            before_timing(loaded)  # the first method must not pay the process's first calls
         for sc in loaded:
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
