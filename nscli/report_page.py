@@ -232,23 +232,27 @@ def _flat(doc: dict) -> dict[str, Any]:
     return f
 
 
-def compare_rows(runs: list[Run]) -> tuple[list[str], list[list[Any]]]:
-    """(header, rows) of the method comparison: metric, then per method the value (ratio to the first)."""
+def compare_rows(runs: list[Run]) -> tuple[list[str], list[list[Any]], str]:
+    """(header, rows, note) of the method comparison: metric, then per method the value (ratio
+    to the first); note: :data:`nscli.comparison.NA_NOTE` where a ratio is left out, else ''."""
     methods = [r.method for r in runs]
     flats = [_flat(r.doc) for r in runs]
     levels = (runs[0].doc.get("metrics") or {}).get("levels") or {}
     rows = []
+    na = False
     for key in comparison.keys(flats, levels):
         row: list[Any] = [comparison.label(key, levels)]
         b = flats[0].get(key)
         for k, f in enumerate(flats):
             v = f.get(key)
-            shown = esc(fmt(v))
-            if k and isinstance(v, (int, float)) and isinstance(b, (int, float)) and not isinstance(v, bool) and b:
-                shown += f' <span class="ratio">({v / b:.3g}x)</span>'
+            shown = esc(comparison.cell(key, f))
+            r = comparison.ratio(key, v, b) if k else None
+            if r is not None:
+                shown += f' <span class="ratio">({esc(r)})</span>'
+                na |= r == comparison.NA
             row.append((v, shown))
         rows.append(row)
-    return ["metric", *methods], rows
+    return ["metric", *methods], rows, comparison.NA_NOTE if na else ""
 
 
 def events_table(run: Run) -> str:
@@ -299,13 +303,15 @@ def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anch
 
     order = list(methods())
     runs = sorted(runs, key=lambda r: (order.index(r.method) if r.method in order else len(order), r.method))
-    header, rows = compare_rows(runs)
+    header, rows, note = compare_rows(runs)
     desc = ((runs[0].doc.get("resolved_scenario") or {}).get("description") or "").strip()
     parts = [f'<section id="{anchor}"><h2>scenario {esc(scenario)}</h2>']
     if desc:
         parts.append(f'<p class="desc">{esc(desc)}</p>')
     parts.append(table(header, rows, "compare", caption=f"{esc(scenario)}: methods side by side "
                                                         f"(ratio to {esc(runs[0].method)})"))
+    if note:
+        parts.append(f'<p class="note">{esc(note)}</p>')
     parts.append(_comparison_figure(scenario, runs, svgs))
     parts += [events_table(r) for r in runs]
     rrd = [p for p in {r.folder.parent / "comparison.rrd" for r in runs} if p.is_file()]

@@ -148,3 +148,73 @@ def test_compare_metrics_are_bitwise_those_of_run(tmp_path):
         got, want = (json.loads((d / "planar4_priority_swap" / m / "metrics.json").read_text()) for d in (a, b))
         assert got["metrics"]["events"] and got["metrics"] == want["metrics"], m  # the swap at 1.0 s included
 
+
+# ------------------------------------------------------------------ the compare table
+
+
+def test_ratio_rule_noise_floor():
+    """The noise floors are the absolute parts of nscli check's default tolerances (README,
+    "Guarding your controller in CI"): 1e-10 for priority leaks, 1e-9 Nm for torque jumps,
+    0 for counts and timing."""
+    from nscli import comparison as c
+
+    leak = "levels.tcp.priority_leak_max"
+    assert c.ratio(leak, 0.1132, 1.772e-18) == c.NA  # was "6.39e+16x"
+    assert c.ratio(leak, 0.1132, 1e-10) == c.NA  # at the floor
+    assert c.ratio(leak, 4e-10, 2e-10) == "2x"  # above it
+    assert c.ratio(leak, 3e-13, 1e-13) is None  # both round-off: no ratio
+    assert c.ratio(leak, 1e-13, 0.2) == "5e-13x"  # a reference above the floor keeps its ratio
+    assert c.ratio("torque_jump_max", 1.0, 5e-10) == c.NA and c.ratio("torque_jump_max", 1.0, 2e-9) == "5e+08x"
+    assert c.ratio("torque_rate_violations", 5, 0) is None and c.ratio("torque_rate_violations", 5, 2) == "2.5x"
+    assert c.ratio("timing.loop_time_s", 0.2, 0.1) == "2x"
+    assert c.ratio("diverged", True, True) is None and c.ratio(leak, None, 0.1) is None
+    assert c.ratio(leak, float("nan"), 0.1) is None
+
+
+def test_rows_null_for_every_method_are_left_out():
+    from nscli import comparison as c
+
+    levels = {"wall": {"level": 1}, "tcp": {"level": 2}}
+    flats = [{"levels.wall.priority_leak_force_max_full": None, "levels.tcp.priority_leak_force_max_full": 0.5,
+              "levels.tcp.settling_time": None, "levels.wall.z_min": 0.1},
+             {"levels.wall.priority_leak_force_max_full": None, "levels.tcp.priority_leak_force_max_full": None,
+              "levels.tcp.settling_time": None, "levels.wall.z_min": 0.2}]
+    keys = c.keys(flats, levels)
+    assert "levels.wall.priority_leak_force_max_full" not in keys  # "-" for every method
+    assert "levels.tcp.priority_leak_force_max_full" in keys  # a value for one method
+    assert "levels.tcp.settling_time" in keys  # null is a result: never settles
+    assert c.cell("levels.tcp.settling_time", flats[0]) == "never"
+    assert c.cell("levels.tcp.priority_leak_force_max_full", flats[1]) == "-"
+    assert c.cell("levels.tcp.settling_time", {}) == "-"  # no such level for this method
+
+
+@pytest.fixture(scope="module")
+def panda_compare(tmp_path_factory):
+    """The reviewer's case: panda_table at 1 s under continuous, discontinuous, dls."""
+    out = tmp_path_factory.mktemp("panda_compare")
+    r = invoke("compare", "panda_table", "--methods", "continuous,discontinuous,dls", "--duration", 1.0,
+               "--no-figure", "--out", out)
+    assert r.exit_code == 0, r.output
+    return out, r.output
+
+
+def test_compare_table_cosmetics_panda_table(panda_compare):
+    from nscli import comparison as c
+
+    _, output = panda_compare
+    lines = output.splitlines()
+    leak = [ln for ln in lines if "L2 tcp: priority_leak_max (all steps)" in ln]
+    assert len(leak) == 1 and "n/a*" in leak[0] and "e+16x" not in output
+    assert " ".join(c.NA_NOTE.split()[:6]) in " ".join(output.split())
+    assert not [ln for ln in lines if "table_avoidance: priority_leak_force_max_full" in ln]  # "-" everywhere
+    assert [ln for ln in lines if "tcp: priority_leak_force_max_full" in ln]  # continuous has a value
+
+
+def test_report_page_comparison_has_the_same_rule(panda_compare, tmp_path):
+    out, _ = panda_compare
+    page = tmp_path / "report.html"
+    r = invoke("report", out / "panda_table", "-o", page)
+    assert r.exit_code == 0, r.output
+    html = page.read_text()
+    assert "(n/a*)" in html and "e+16x" not in html and "value is at round-off level (at most the metric" in html
+    assert "table_avoidance: priority_leak_force_max_full" not in html

@@ -7,6 +7,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from .. import comparison
 from ..comparison import fmt
 
 HEADLINE = [
@@ -71,14 +72,18 @@ def compare_table(scenario: str, methods: list[str], flat: dict[str, dict[str, A
     for m in methods:
         t.add_column(m, justify="right")
     base = methods[0]
+    na = False
     for key in keys:
         row = [(labels or {}).get(key, key)]
         b = flat[base].get(key)
         for m in methods:
-            v = flat[m].get(key)
-            cell = fmt(v)
-            if m != base and isinstance(v, (int, float)) and isinstance(b, (int, float)) and not isinstance(v, bool) and b:
-                cell += f" ({v / b:.3g}x)"
-            row.append(cell)
+            text = comparison.cell(key, flat[m])
+            r = comparison.ratio(key, flat[m].get(key), b) if m != base else None
+            if r is not None:
+                text += f" ({r})"
+                na |= r == comparison.NA
+            row.append(text)
         t.add_row(*row)
+    if na:
+        t.caption, t.caption_justify = comparison.NA_NOTE, "left"
     return t
