@@ -145,8 +145,8 @@ def load_suite(path: str | Path, baselines: str | Path | None = None) -> Suite:
     ``load_error`` and are reported as failed-to-run. ``baselines`` overrides the
     file's ``baselines`` folder (relative to the working directory).
     """
-    from ..registry import methods as registered
     from ..registry import default_methods
+    from ..registry import methods as registered
     from ..scenario import load_scenario
 
     path = Path(path)

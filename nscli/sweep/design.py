@@ -12,8 +12,8 @@ import numpy as np
 
 from ..errors import NscliError, did_you_mean
 from ..jobs import METHOD_KEY
-from ..registry import methods as _methods
 from ..registry import default_methods
+from ..registry import methods as _methods
 
 FIGURE_METRICS = ("torque_jump_max", "projected_torque_rate_max", "torque_rate_violations",
                   "levels.*.priority_leak_max", "levels.*.activation_switches", "levels.*.error_final")
