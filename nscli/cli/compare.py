@@ -14,6 +14,7 @@ from ..scenario import load_scenario
 from . import report
 from .export import check_single, earlier_recordings, export_run, file_option, target
 from .options import (
+    DEFAULT_METHODS_HELP,
     accuracy_warnings,
     allow_coarse_option,
     duration_option,
@@ -30,7 +31,8 @@ from .run import EXIT_DIVERGED, overrides
 @click.command("compare")
 @scenario_arg
 @click.option("--methods", callback=parse_methods, default=None,
-              help="Comma-separated methods; the first is the reference of the ratios. [default: all]")
+              help="Comma-separated methods; the first is the reference of the ratios. "
+                   f"[default: {DEFAULT_METHODS_HELP}]")
 @out_option
 @duration_option
 @file_option("rerun", ".rrd", f"Also write one rerun recording with every method (one entity tree each) to FILE "
@@ -47,7 +49,10 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     per method and one column per metric, and the figure comparison.png/.svg (torques
     per method, bars of the headline metrics). --rerun puts all methods into one
     recording, to be scrubbed together (`nscli view OUT/<scenario>`); --mcap writes
-    log.mcap into each run folder.
+    log.mcap into each run folder. The process is warmed up first, untimed (the
+    compiled kernels, two steps of each method), so the timing rows compare the
+    methods, not their order. A ratio over a reference at round-off level (at most
+    the metric's noise floor, its `nscli check` default absolute tolerance) shows n/a*.
 
     \b
     Example:
@@ -68,6 +73,10 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     diverged = False
     con = report.console()
     with RunProgress(con, len(loaded)) as prog:
+        with prog.phase("warming up (untimed)"):
+            from ..warmup import before_timing
+
+            before_timing(loaded)  # the first method must not pay the process's first calls
         for sc in loaded:
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
