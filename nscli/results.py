@@ -26,11 +26,12 @@ from .runner import RunResult
 from .writing import atomic_write, replace_folder  # noqa: F401 - atomic_write is used as results.atomic_write
 
 RESULT_SCHEMA = 1
-LIBRARIES = ("numpy", "pin", "pybullet", "example-robot-data", "python-fcl", "pandas", "pyarrow")
+#: the libraries whose versions can move a run's metrics (daqp: the QP solver of hqp and weighted)
+LIBRARIES = ("numpy", "pin", "pybullet", "example-robot-data", "python-fcl", "pandas", "pyarrow", "daqp")
 
 
 def library_versions() -> dict[str, str | None]:
-    """The versions of :data:`LIBRARIES` (looked up once per process: seven metadata reads
+    """The versions of :data:`LIBRARIES` (looked up once per process: the metadata reads
     took ~6 ms of every run's writing in a sweep worker)."""
     return dict(_library_versions())
 
@@ -153,13 +154,14 @@ def parquet_bytes(frame: pd.DataFrame) -> bytes:
     return buf.getvalue()
 
 
-def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes) -> tuple[Path, Path]:
+def write_rendered(out_dir: Path, doc: dict[str, Any], parquet: bytes, root: Path | None = None) -> tuple[Path, Path]:
     """Write a rendered run as one folder, atomically (:func:`nscli.writing.replace_folder`):
-    a reader sees the previous run's metrics.json and timeseries.parquet or these, never a mix."""
+    a reader sees the previous run's metrics.json and timeseries.parquet or these, never a mix.
+    ``root``: the output folder ``out_dir`` lies below (no link between them, checked again)."""
     mpath = out_dir / "metrics.json"
     tpath = out_dir / "timeseries.parquet"
     text = json.dumps(doc, indent=2, sort_keys=False, allow_nan=True) + "\n"
-    replace_folder(out_dir, {tpath.name: parquet, mpath.name: text.encode()})
+    replace_folder(out_dir, {tpath.name: parquet, mpath.name: text.encode()}, root=root)
     return mpath, tpath
 
 
@@ -170,8 +172,9 @@ def estimated_bytes(sc) -> int:
     return 8 * columns * (sc.sim.steps + 1) + (256 << 10)
 
 
-def write_run(res: RunResult, out_dir: Path) -> tuple[Path, Path, dict[str, Any]]:
-    """Write both files of a run into ``out_dir``; returns their paths and the summary."""
+def write_run(res: RunResult, out_dir: Path, root: Path | None = None) -> tuple[Path, Path, dict[str, Any]]:
+    """Write both files of a run into ``out_dir`` (below ``root``: :func:`write_rendered`);
+    returns their paths and the summary."""
     doc, parquet = render_run(res)
-    mpath, tpath = write_rendered(out_dir, doc, parquet)
+    mpath, tpath = write_rendered(out_dir, doc, parquet, root)
     return mpath, tpath, doc

@@ -14,9 +14,11 @@ from ..scenario import load_scenario
 from . import report
 from .export import check_single, earlier_recordings, export_run, file_option, target
 from .options import (
+    DEFAULT_METHODS_HELP,
     accuracy_warnings,
     allow_coarse_option,
     duration_option,
+    named_files,
     out_option,
     parse_methods,
     preflight,
@@ -29,7 +31,8 @@ from .run import EXIT_DIVERGED, overrides
 @click.command("compare")
 @scenario_arg
 @click.option("--methods", callback=parse_methods, default=None,
-              help="Comma-separated methods; the first is the reference of the ratios. [default: all]")
+              help="Comma-separated methods; the first is the reference of the ratios. "
+                   f"[default: {DEFAULT_METHODS_HELP}]")
 @out_option
 @duration_option
 @file_option("rerun", ".rrd", f"Also write one rerun recording with every method (one entity tree each) to FILE "
@@ -46,7 +49,10 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     per method and one column per metric, and the figure comparison.png/.svg (torques
     per method, bars of the headline metrics). --rerun puts all methods into one
     recording, to be scrubbed together (`nscli view OUT/<scenario>`); --mcap writes
-    log.mcap into each run folder.
+    log.mcap into each run folder. The process is warmed up first, untimed (the
+    compiled kernels, two steps of each method), so the timing rows compare the
+    methods, not their order. A ratio over a reference at round-off level (at most
+    the metric's noise floor, its `nscli check` default absolute tolerance) shows n/a*.
 
     \b
     Example:
@@ -55,18 +61,27 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     """
     check_single(mcap, "mcap", len(methods))
     loaded = [load_scenario(scenario, overrides(m, duration, allow_coarse)) for m in methods]
-    preflight(out, loaded)
+    name = loaded[0].name
+    mine = ["comparison.csv"] + (["comparison.png", "comparison.svg"] if figure else []) + \
+        ([] if rerun else [COMPARE_RERUN_FILE])  # written (--rerun), or removed as stale
+    preflight(out, loaded, files=tuple(f"{name}/{f}" for f in mine))
+    given = named_files(rerun=rerun, mcap=mcap)
+    rerun, mcap = given["rerun"], given["mcap"]
     accuracy_warnings(loaded[:1])
     flat: dict[str, dict] = {}
     runs: list[RunData] = []
     diverged = False
     con = report.console()
     with RunProgress(con, len(loaded)) as prog:
+        with prog.phase("warming up (untimed)"):
+            from ..warmup import before_timing
+
+            before_timing(loaded)  # the first method must not pay the process's first calls
         for sc in loaded:
             res = prog.simulate(sc)
             folder = run_dir(out, sc.name, sc.method)
             earlier = earlier_recordings(folder, None, mcap)
-            _, _, doc = write_run(res, folder)
+            _, _, doc = write_run(res, folder, root=out)
             for line in export_run(res, doc, folder, None, mcap, prog, earlier):
                 con.print(line)
             f = flatten(doc["metrics"])
@@ -75,12 +90,14 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
             runs.append(RunData.from_result(res, doc))
             diverged |= res.diverged
             prog.advance()
-        name = loaded[0].name
         written: list[str] = []
         rpath = target(rerun, out / name, COMPARE_RERUN_FILE)
         if rpath is not None:
             from ..recording.rerun_log import write_rrd
+            from ..writing import check_links
 
+            if not rerun:  # OUT/<scenario>/comparison.rrd: nscli's name, again no link on the way
+                check_links(out, (rpath.relative_to(out),))
             with prog.phase(f"writing {rpath.name}"):
                 write_rrd(runs, rpath)
             written.append(str(rpath))
@@ -92,7 +109,7 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
             from ..plots import plot_comparison
 
             with prog.phase("drawing comparison figure"):
-                written += [str(p) for p in plot_comparison(runs, out / name)]
+                written += [str(p) for p in plot_comparison(runs, out / name, root=out)]
     from .. import comparison
 
     levels = runs[0].doc["metrics"]["levels"] if runs and runs[0].doc else {}
@@ -100,7 +117,7 @@ def compare_cmd(scenario: Path, methods: list[str], out: Path, duration: float |
     con.print(report.compare_table(name, methods, flat, keys, {k: comparison.label(k, levels) for k in keys}))
     frame = pd.DataFrame([{"method": m, **flat[m]} for m in methods])
     path = out / name / "comparison.csv"
-    atomic_write(path, frame.to_csv(index=False).encode())
+    atomic_write(path, frame.to_csv(index=False).encode(), root=out)
     con.print(f"wrote {path}")
     for w in written:
         con.print(w if w.startswith("removed ") else f"wrote {w}")
