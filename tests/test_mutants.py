@@ -1,6 +1,7 @@
 """tools/mutate.py stays applicable: every hand-written mutant's original text occurs exactly
 once in its file (a refactor that moves or rewrites the code must move the mutant with it,
-or mutation testing silently tests nothing), and its selection of tests exists."""
+or mutation testing silently tests nothing), and its selection of tests exists; docs/mutation.md's
+table has a row for each mutant."""
 
 from __future__ import annotations
 
@@ -31,3 +32,12 @@ def test_mutant_applies_once(m):
     assert m.old != m.new
     for sel in TOOL.SELECTIONS[m.selection]:
         assert (ROOT / sel.split("::")[0]).is_file(), sel
+
+
+def test_docs_table_lists_every_mutant():
+    """docs/mutation.md's result table has one row per mutant of the tool, no other."""
+    import re
+
+    text = (ROOT / "docs" / "mutation.md").read_text()
+    rows = re.findall(r"^\| ([A-Z]\d+) \| `([^`]+)` \|", text, flags=re.M)
+    assert sorted(rows) == sorted((m.name, m.file) for m in TOOL.MUTANTS)

@@ -191,7 +191,7 @@ MUTANTS: list[Mutant] = [
     Mutant("F1", KC, "d = s * (C[i, j] + C[j, i])", "d = s * 2.0 * C[i, j]", "tau_mu_rate",
            "first-order kernel: M' = 2C (C's skew part taken for symmetric)"),
     Mutant("F2", KC, "s = h / speed if speed > 0.0 else 0.0", "s = h if speed > 0.0 else 0.0", "tau_mu_rate",
-           "first-order kernel: s = h, not h/|q'| (M', J' steps scaled by |q'|)"),
+           "first-order kernel: s = h, not h over the speed (M', J' steps scaled by the speed)"),
     Mutant("F3", R, "Md = state.C + state.C.T", "Md = state.C", "tau_mu_rate",
            "numpy first-order path: M' = C (C^T dropped)"),
     Mutant("F4", "nscli/kernels/rotation.py",
@@ -338,7 +338,8 @@ def main() -> int:
     print("| mutant | file | change | selection | status | first failing test |")
     print("|---|---|---|---|---|---|")
     for r in results:
-        print(f"| {r['name']} | {r['file']} | {r['what']} | {r['selection']} | {r['status']} | {r['by']} |")
+        what = r["what"].replace("|", "\\|")  # a cell of its own
+        print(f"| {r['name']} | {r['file']} | {what} | {r['selection']} | {r['status']} | {r['by']} |")
     if a.json:
         a.json.write_text(json.dumps({"rev": a.rev, "results": results}, indent=1) + "\n")
     return 0
