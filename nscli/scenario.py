@@ -4,6 +4,11 @@ Everything is checked when the file is loaded, before anything runs; a bad value
 :class:`~nscli.errors.ScenarioError` naming the file, the key path and what would be
 valid. The loader returns a :class:`Scenario` whose ``resolved`` dict is the file with
 every default filled in (it is stored with the results).
+
+This module reads the top-level sections and hands the others to their owners: each task
+node to its kind (:meth:`~nscli.tasks.base.Task.from_node`), the ``projector:``
+keys to each method (``Method.from_node``), ``world:`` to :func:`nscli.world.read_world`
+and ``schedule:`` to :func:`nscli.schedule.read_schedule`.
 """
 
 from __future__ import annotations
@@ -16,17 +21,16 @@ from typing import Any
 import numpy as np
 
 from . import activation as act_mod
-from . import geometry, registry, sanity
+from . import registry, sanity
 from . import kernels as _kernels
 from .errors import NscliError, ScenarioError, did_you_mean, short
 from .loading import read_yaml
 from .projectors.base import Method
 from .reader import Reader
 from .robot import RobotModel, available_robots, load_robot_spec, robot_model, spec_from_urdf
-from .schedule import Event, Schedule, ScheduleError
-from .tasks.base import COMMON_KEYS, Compliance, Context, Task
-from .trajectory import Reference
-from .world import Obstacle, check_physical, read_physical
+from .schedule import Schedule, read_schedule
+from .tasks.base import COMMON_KEYS, Context, Task
+from .world import Obstacle, check_physical, read_world
 from .writing import folder_name_problem
 
 SCHEMA = 1
@@ -34,7 +38,6 @@ TOP_KEYS = {"schema", "name", "description", "robot", "sim", "world", "tasks", "
             "metrics"}
 #: keys of the projector section shared by every method (each method adds its own, Method.keys)
 PROJECTOR_KEYS = {"method", "weighting", "shape"}
-OBSTACLE_KINDS = ("box", "sphere", "capsule", "cylinder", "mesh")
 
 
 @dataclass(frozen=True)
@@ -222,14 +225,15 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
         rd.number(mnode, "torque_rate_limit", "metrics", 1000.0, positive=True),
     )
 
-    world = _world(rd, top, base)
+    world = read_world(rd, rd.get(top, "world", "", []), base)
     check_physical(rd, world, robot, q0)
     tasks = _tasks(rd, top, robot, proj.shape, world, mode)
     _check_end_stops(rd, tasks, robot, q0)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
     levels = _levels(rd, top["tasks"])
-    schedule = _schedule(rd, top, tasks, proj, sim)
+    schedule = read_schedule(rd, rd.get(top, "schedule", "", []), tasks, type(proj.impl).blends_schedule,
+                             proj.shape)
     if schedule is not None and len(set(levels)) < len(levels):
         rd.fail("schedule", "tasks sharing a level (`level:`) cannot be combined with a schedule yet")
     if schedule is not None and controller.coriolis_compensation:
@@ -317,88 +321,6 @@ def _levels(rd: Reader, items: list) -> list[int]:
     return out
 
 
-def _schedule(rd: Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, sim: SimSpec) -> Schedule | None:
-    items = rd.get(top, "schedule", "", [])
-    if not isinstance(items, list):
-        rd.fail("schedule", "must be a list of events")
-    if not items:
-        return None
-    names = [t.name for t in tasks]
-    actions = ("activate", "deactivate", "swap", "move", "set")
-    events: list[Event] = []
-    for k, node in enumerate(items):
-        path = f"schedule[{k}]"
-        if not isinstance(node, dict):
-            rd.fail(path, f"must be a mapping: at, over and one of {list(actions)}")
-        rd.mapping(node, path, {"at", "when", "over", *actions})
-        act = [a for a in actions if a in node]
-        if len(act) != 1:
-            rd.fail(path, f"give exactly one of {list(actions)}")
-        kind = act[0]
-        if ("at" in node) == ("when" in node):
-            rd.fail(path, "give exactly one of `at` (a time [s]) or `when` (a condition, e.g. "
-                          "{task: table_avoidance, activation_above: 0.5})")
-        when = None
-        if "when" in node:
-            wp = f"{path}.when"
-            conds = ("activation_above", "activation_below", "z_above", "z_below")
-            w = rd.mapping(node["when"], wp, {"task", *conds})
-            wname = rd.string(w, "task", wp)
-            if wname not in names:
-                rd.fail(f"{wp}.task", f"{wname!r} is not a task of this scenario; {did_you_mean(wname, names)}")
-            given = [c for c in conds if c in w]
-            if len(given) != 1:
-                rd.fail(wp, f"give exactly one of {list(conds)}")
-            quantity, op = given[0].split("_")
-            when = (names.index(wname), quantity, op, rd.number(w, given[0], wp))
-            at = float("nan")
-        else:
-            at = rd.number(node, "at", path, nonneg=True)
-        over = rd.number(node, "over", path, 0.0, nonneg=True)
-        val = node[kind]
-
-        def task_index(name, p):
-            if name not in names:
-                rd.fail(p, f"{name!r} is not a task of this scenario; {did_you_mean(str(name), names)}")
-            return names.index(name)
-
-        level, changes = None, {}
-        if kind in ("activate", "deactivate"):
-            idx = (task_index(val, f"{path}.{kind}"),)
-        elif kind == "swap":
-            if not isinstance(val, list) or len(val) != 2 or val[0] == val[1]:
-                rd.fail(f"{path}.swap", "must name two different tasks, e.g. [rotation, joint1]")
-            idx = (task_index(val[0], f"{path}.swap[0]"), task_index(val[1], f"{path}.swap[1]"))
-        elif kind == "move":
-            m = rd.mapping(val, f"{path}.move", {"task", "level"})
-            idx = (task_index(rd.string(m, "task", f"{path}.move"), f"{path}.move.task"),)
-            lv = rd.get(m, "level", f"{path}.move")
-            if not isinstance(lv, int) or isinstance(lv, bool) or lv < 1:
-                rd.fail(f"{path}.move.level", f"must be a level number >= 1 (1 = highest), got {lv!r}")
-            level = lv - 1
-        else:
-            m = rd.mapping(val, f"{path}.set", {"task", "target", "stiffness", "damping"})
-            ti = task_index(rd.string(m, "task", f"{path}.set"), f"{path}.set.task")
-            task = tasks[ti]
-            if not isinstance(task, Compliance):
-                rd.fail(f"{path}.set.task", f"{task.name!r} is a constraint; `set` changes targets and gains of regular tasks")
-            idx = (ti,)
-            if "target" in m:
-                changes["target"] = Reference.constant(rd.vector(m, "target", f"{path}.set", task.reference.dim))
-            for g in ("stiffness", "damping"):
-                if g in m:
-                    changes[g] = rd.gains(m, g, f"{path}.set", task.dim)
-            if not changes:
-                rd.fail(f"{path}.set", "give at least one of target, stiffness, damping")
-        if events and when is None and events[-1].when is None and at < events[-1].end - 1e-12:
-            rd.fail(f"{path}.at", f"starts at {at:g} s, inside the window of schedule[{k - 1}] (until {events[-1].end:g} s); "
-                                  "events must come in time order without overlapping")
-        events.append(Event(k, kind, at, over, idx, level, changes, when))
-    try:
-        sched = Schedule(events, len(tasks), type(proj.impl).blends_schedule, proj.shape, tasks)
-    except ScheduleError as exc:
-        rd.fail(f"schedule[{exc.index}].{exc.key}", exc.message)
-    return sched
 
 
 def _robot(rd: Reader, top: dict, base: Path | None) -> RobotModel:
@@ -423,54 +345,8 @@ def _robot(rd: Reader, top: dict, base: Path | None) -> RobotModel:
     raise AssertionError  # unreachable
 
 
-def _world(rd: Reader, top: dict, base: Path | None) -> list[Obstacle]:
-    import pinocchio as pin
 
-    items = rd.get(top, "world", "", [])
-    if not isinstance(items, list):
-        rd.fail("world", "must be a list of obstacles")
-    out: list[Obstacle] = []
-    for i, node in enumerate(items):
-        path = f"world[{i}]"
-        if not isinstance(node, dict):
-            rd.fail(path, "must be a mapping with name, kind and pose")
-        kind = rd.choice(node, "kind", path, list(OBSTACLE_KINDS))
-        extra = {"box": {"size"}, "sphere": {"radius"}, "capsule": {"radius", "length"},
-                 "cylinder": {"radius", "length"}, "mesh": {"file"}}[kind]
-        rd.mapping(node, path, {"name", "kind", "position", "trajectory", "rpy", "physical"} | extra)
-        name = rd.string(node, "name", path)
-        if name in [o.name for o in out]:
-            rd.fail(f"{path}.name", f"{name!r} is used twice; obstacle names must be unique")
-        if kind == "box":
-            shp = geometry.box(rd.vector(node, "size", path, 3, nonneg=True))
-        elif kind == "sphere":
-            shp = geometry.sphere(rd.number(node, "radius", path, positive=True))
-        elif kind == "capsule":
-            r_, L = rd.number(node, "radius", path, positive=True), rd.number(node, "length", path, nonneg=True)
-            shp = geometry.capsule(r_, (0, 0, -L / 2), (0, 0, L / 2))
-        elif kind == "cylinder":
-            r_, L = rd.number(node, "radius", path, positive=True), rd.number(node, "length", path, positive=True)
-            shp = geometry.Shape("cylinder", half=(r_, r_, L / 2))
-        else:
-            f = (base or Path.cwd()) / rd.string(node, "file", path)
-            if not f.is_file():
-                rd.fail(f"{path}.file", f"mesh file not found: {node['file']}")
-            try:  # read now, not in the middle of the run
-                verts, _ = geometry.load_mesh_hull(str(f))
-            except Exception as exc:  # coal/assimp raise ValueError/RuntimeError with a C++ trace
-                reason = str(exc).strip().splitlines()
-                why = next((ln.split(":", 1)[1].strip() for ln in reason if ln.startswith("message:")), short(str(exc)))
-                rd.fail(f"{path}.file", f"{node['file']} cannot be read as a mesh ({why}); give an STL, OBJ, DAE or PLY file")
-            if len(verts) < 4:
-                rd.fail(f"{path}.file", f"{node['file']}: the mesh has {len(verts)} hull points; a solid needs at least 4")
-            shp = geometry.Shape("mesh", mesh=str(f))
-        if ("position" in node) == ("trajectory" in node):
-            rd.fail(path, "give exactly one of `position` (fixed) or `trajectory` (moving, positions over time)")
-        ref = rd.reference(node, path, 3, " (x, y, z [m])") if "trajectory" in node else \
-            Reference.constant(rd.vector(node, "position", path, 3))
-        rpy = rd.vector(node, "rpy", path, 3, [0.0, 0.0, 0.0])
-        out.append(Obstacle(name, shp, pin.rpy.rpyToMatrix(*rpy), ref, physical=read_physical(rd, node, path)))
-    return out
+
 
 
 
@@ -541,3 +417,4 @@ def _tasks(rd: Reader, top: dict, robot: RobotModel, shape: str, world: list[Obs
         ctx = Context(rd, path, name, robot, shape, world, others, mode)
         tasks[i] = _guarded(rd, path, entry, lambda e=entry, n=node, c=ctx: e.cls.from_node(n, c))
     return [t for t in tasks if t is not None]
+

@@ -26,17 +26,26 @@ as in classical stacks.
   K, D interpolated the same way.
 
 Outside the windows every presence is 0 or 1, so the hierarchy is exactly the strict one.
-Windows must not overlap (checked when the scenario is loaded).
+Windows must not overlap (checked when the scenario is loaded, by :func:`read_schedule`,
+which reads the ``schedule:`` section that the loader :mod:`nscli.scenario` hands it).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .activation import shape_value
+from .errors import did_you_mean
+from .tasks.base import Compliance
+from .trajectory import Reference
+
+if TYPE_CHECKING:
+    from .reader import Reader
+    from .tasks.base import Task
 
 KINDS = ("activate", "deactivate", "swap", "move", "set")
 
@@ -273,3 +282,87 @@ class Schedule:
     def _first_set(self, ti: int) -> Event:
         return next(e for e in self.events if e.kind == "set" and e.tasks[0] == ti)
 
+
+def read_schedule(rd: Reader, items: object, tasks: list[Task], blends: bool, shape: str) -> Schedule | None:
+    """The events of the ``schedule:`` section ``items`` (a list) over the scenario's ``tasks``
+    (None when empty), each checked with its key path ``schedule[k]``; ``blends``: the method
+    blends transitions over ``over`` (``Method.blends_schedule``), ``shape``: projector.shape."""
+    if not isinstance(items, list):
+        rd.fail("schedule", "must be a list of events")
+    if not items:
+        return None
+    names = [t.name for t in tasks]
+    events: list[Event] = []
+    for k, node in enumerate(items):
+        path = f"schedule[{k}]"
+        if not isinstance(node, dict):
+            rd.fail(path, f"must be a mapping: at, over and one of {list(KINDS)}")
+        rd.mapping(node, path, {"at", "when", "over", *KINDS})
+        act = [a for a in KINDS if a in node]
+        if len(act) != 1:
+            rd.fail(path, f"give exactly one of {list(KINDS)}")
+        kind = act[0]
+        if ("at" in node) == ("when" in node):
+            rd.fail(path, "give exactly one of `at` (a time [s]) or `when` (a condition, e.g. "
+                          "{task: table_avoidance, activation_above: 0.5})")
+        when = None
+        if "when" in node:
+            wp = f"{path}.when"
+            conds = ("activation_above", "activation_below", "z_above", "z_below")
+            w = rd.mapping(node["when"], wp, {"task", *conds})
+            wname = rd.string(w, "task", wp)
+            if wname not in names:
+                rd.fail(f"{wp}.task", f"{wname!r} is not a task of this scenario; {did_you_mean(wname, names)}")
+            given = [c for c in conds if c in w]
+            if len(given) != 1:
+                rd.fail(wp, f"give exactly one of {list(conds)}")
+            quantity, op = given[0].split("_")
+            when = (names.index(wname), quantity, op, rd.number(w, given[0], wp))
+            at = float("nan")
+        else:
+            at = rd.number(node, "at", path, nonneg=True)
+        over = rd.number(node, "over", path, 0.0, nonneg=True)
+        val = node[kind]
+
+        def task_index(name, p):
+            if name not in names:
+                rd.fail(p, f"{name!r} is not a task of this scenario; {did_you_mean(str(name), names)}")
+            return names.index(name)
+
+        level, changes = None, {}
+        if kind in ("activate", "deactivate"):
+            idx = (task_index(val, f"{path}.{kind}"),)
+        elif kind == "swap":
+            if not isinstance(val, list) or len(val) != 2 or val[0] == val[1]:
+                rd.fail(f"{path}.swap", "must name two different tasks, e.g. [rotation, joint1]")
+            idx = (task_index(val[0], f"{path}.swap[0]"), task_index(val[1], f"{path}.swap[1]"))
+        elif kind == "move":
+            m = rd.mapping(val, f"{path}.move", {"task", "level"})
+            idx = (task_index(rd.string(m, "task", f"{path}.move"), f"{path}.move.task"),)
+            lv = rd.get(m, "level", f"{path}.move")
+            if not isinstance(lv, int) or isinstance(lv, bool) or lv < 1:
+                rd.fail(f"{path}.move.level", f"must be a level number >= 1 (1 = highest), got {lv!r}")
+            level = lv - 1
+        else:
+            m = rd.mapping(val, f"{path}.set", {"task", "target", "stiffness", "damping"})
+            ti = task_index(rd.string(m, "task", f"{path}.set"), f"{path}.set.task")
+            task = tasks[ti]
+            if not isinstance(task, Compliance):
+                rd.fail(f"{path}.set.task", f"{task.name!r} is a constraint; `set` changes targets and gains of regular tasks")
+            idx = (ti,)
+            if "target" in m:
+                changes["target"] = Reference.constant(rd.vector(m, "target", f"{path}.set", task.reference.dim))
+            for g in ("stiffness", "damping"):
+                if g in m:
+                    changes[g] = rd.gains(m, g, f"{path}.set", task.dim)
+            if not changes:
+                rd.fail(f"{path}.set", "give at least one of target, stiffness, damping")
+        if events and when is None and events[-1].when is None and at < events[-1].end - 1e-12:
+            rd.fail(f"{path}.at", f"starts at {at:g} s, inside the window of schedule[{k - 1}] (until {events[-1].end:g} s); "
+                                  "events must come in time order without overlapping")
+        events.append(Event(k, kind, at, over, idx, level, changes, when))
+    try:
+        sched = Schedule(events, len(tasks), blends, shape, tasks)
+    except ScheduleError as exc:
+        rd.fail(f"schedule[{exc.index}].{exc.key}", exc.message)
+    return sched
