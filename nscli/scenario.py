@@ -6,7 +6,8 @@ valid. The loader returns a :class:`Scenario` whose ``resolved`` dict is the fil
 every default filled in (it is stored with the results).
 
 This module reads the top-level sections and hands the others to their owners: each task
-node to its kind (:meth:`~nscli.tasks.base.Task.from_node`), the ``projector:``
+node to its kind (:meth:`~nscli.tasks.base.Task.from_node`, then
+:meth:`~nscli.tasks.base.Task.validate_in_scenario` once all are built), the ``projector:``
 keys to each method (``Method.from_node``), ``world:`` to :func:`nscli.world.read_world`
 and ``schedule:`` to :func:`nscli.schedule.read_schedule`.
 """
@@ -29,7 +30,7 @@ from .projectors.base import Method
 from .reader import Reader
 from .robot import RobotModel, available_robots, load_robot_spec, robot_model, spec_from_urdf
 from .schedule import Schedule, read_schedule
-from .tasks.base import COMMON_KEYS, Context, Task
+from .tasks.base import COMMON_KEYS, Context, ScenarioContext, Task
 from .world import Obstacle, check_physical, read_world
 from .writing import folder_name_problem
 
@@ -228,7 +229,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
     world = read_world(rd, rd.get(top, "world", "", []), base)
     check_physical(rd, world, robot, q0)
     tasks = _tasks(rd, top, robot, proj.shape, world, mode)
-    _check_end_stops(rd, tasks, robot, q0)
+    _validate_tasks(rd, tasks, robot, q0, world)
     if controller.coriolis_compensation and sum(not t.is_constraint for t in tasks) < 2:
         rd.fail("controller.coriolis_compensation", "needs at least two regular (non-constraint) levels")
     levels = _levels(rd, top["tasks"])
@@ -350,37 +351,6 @@ def _robot(rd: Reader, top: dict, base: Path | None) -> RobotModel:
 
 
 
-def _check_end_stops(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.ndarray) -> None:
-    """Refuse joint end stops that turn around (issue 14): a stop lies on the side of the
-    limit it guards, between the initial posture and that limit: an upper stop (start <
-    full) with q0 < full <= the upper limit, a lower stop (full < start) with the lower
-    limit <= full < q0 (a reversed band would start the run past full, the stop pushing
-    toward the limit). Distance bands are checked by their kind (full < start)."""
-    for i, task in enumerate(tasks):
-        if getattr(task, "kind", "") != "joint_limit":
-            continue
-        p = f"tasks[{i}].activation"
-        s, f = task.activation.start, task.activation.full
-        j = task.j
-        lo, hi, qj, jn = float(robot.lower[j]), float(robot.upper[j]), float(q0[j]), robot.joint_names[j]
-        if f > s:  # an upper end stop
-            if f > hi:
-                rd.fail(p, f"an upper end stop (start < full) must reach full by the upper limit of {jn} "
-                           f"({hi:g}), got full={f:g}")
-            if qj >= f:
-                rd.fail(p, f"an upper end stop (start < full) must lie between the initial posture of {jn} "
-                           f"(q0 = {qj:g}) and its upper limit, got start={s:g}, full={f:g} (the run would "
-                           "start past full); for a lower stop give full < start")
-        else:  # a lower end stop
-            if f < lo:
-                rd.fail(p, f"a lower end stop (full < start) must reach full by the lower limit of {jn} "
-                           f"({lo:g}), got full={f:g}")
-            if qj <= f:
-                rd.fail(p, f"a lower end stop (full < start) must lie between the lower limit of {jn} and its "
-                           f"initial posture (q0 = {qj:g}), got start={s:g}, full={f:g} (the run would start "
-                           "past full); for an upper stop give start < full")
-
-
 def _tasks(rd: Reader, top: dict, robot: RobotModel, shape: str, world: list[Obstacle], mode: str) -> list[Task]:
     """Each task node built by its kind (:meth:`Task.from_node`); kinds with ``after_others``
     (they refer to other tasks) once all the others exist."""
@@ -418,3 +388,13 @@ def _tasks(rd: Reader, top: dict, robot: RobotModel, shape: str, world: list[Obs
         tasks[i] = _guarded(rd, path, entry, lambda e=entry, n=node, c=ctx: e.cls.from_node(n, c))
     return [t for t in tasks if t is not None]
 
+
+def _validate_tasks(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.ndarray, world: list[Obstacle]) -> None:
+    """Each task's checks against the rest of the scenario (:meth:`Task.validate_in_scenario`,
+    e.g. ``joint_limit``'s end-stop bands against q0), in task order."""
+    kinds = registry.task_kinds()
+    others = {t.name: t for t in tasks}
+    for i, task in enumerate(tasks):
+        path = f"tasks[{i}]"
+        ctx = ScenarioContext(rd, path, robot, q0, world, others)
+        _guarded(rd, path, kinds[task.kind], lambda t=task, c=ctx: t.validate_in_scenario(c))

@@ -27,7 +27,7 @@ from nscli.kernels import using
 from nscli.runner import Controller, simulate
 from nscli.scenario import load_dict, load_scenario
 from nscli.state import State
-from nscli.tasks.base import UnilateralConstraint
+from nscli.tasks.base import Task, UnilateralConstraint
 
 ROOT = Path(__file__).resolve().parent.parent
 SCEN = ROOT / "scenarios"
@@ -218,6 +218,33 @@ def yaml_with(path, sets):
     for k, v in sets.items():
         raw = set_key(raw, k, v)
     return raw
+
+
+@needs_plugin
+def test_a_kind_checks_itself_against_the_whole_scenario(monkeypatch):
+    """Task.validate_in_scenario: the loader asks every task, once all are built, with its key
+    path, q0 and the other tasks (no kind name in the loader); a kind's refusal names its key
+    path, a plugin's unexpected exception names the plugin."""
+    from nscli.errors import ScenarioError
+
+    kind = registry.task_kinds()["plane_limit"].cls
+    seen = []
+
+    def record(self, ctx):
+        seen.append((self.name, ctx.path, ctx.q0.tolist(), sorted(ctx.tasks)))
+
+    monkeypatch.setattr(Task, "validate_in_scenario", record)  # what the three kinds inherit
+    load_scenario(FLOOR)
+    q0, names = [0.400, -0.509, -1.658, 0.397], ["floor", "joint1", "tcp"]  # from the file
+    assert seen == [("floor", "tasks[0]", q0, names), ("tcp", "tasks[1]", q0, names),
+                    ("joint1", "tasks[2]", q0, names)]
+    monkeypatch.setattr(kind, "validate_in_scenario", lambda self, ctx: ctx.rd.fail(f"{ctx.path}.point", "too low"))
+    with pytest.raises(ScenarioError, match=r"planar4_floor\.yaml.*tasks\[0\]\.point: too low"):
+        load_scenario(FLOOR)
+    monkeypatch.setattr(kind, "validate_in_scenario", lambda self, ctx: 1 / 0)
+    with pytest.raises(ScenarioError,
+                       match=r"tasks\[0\]: plugin 'plane_limit' .* failed on this node: ZeroDivisionError"):
+        load_scenario(FLOOR)
 
 
 @needs_plugin

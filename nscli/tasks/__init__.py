@@ -1,6 +1,6 @@
 """Task and constraint kinds, one module each (found by :mod:`nscli.registry`)."""
 
-from .base import COMMON_KEYS, Compliance, Context, Task, TaskEval, UnilateralConstraint
+from .base import COMMON_KEYS, Compliance, Context, ScenarioContext, Task, TaskEval, UnilateralConstraint
 from .cartesian import CartesianOrientation, CartesianPose, CartesianPosition, CartesianTask
 from .collision import Collision, SelfCollision
 from .joint import JointTask
@@ -19,6 +19,7 @@ __all__ = [
     "JointLimit",
     "JointTask",
     "Manipulability",
+    "ScenarioContext",
     "SelfCollision",
     "Task",
     "TaskEval",

@@ -14,8 +14,9 @@ locked for the lower levels (fully at ``full`` for the continuous method).
 **A kind's whole story is its class** (one module per kind, found by
 :mod:`nscli.registry`): its ``kind`` name and ``description`` (``nscli list tasks``), its
 scenario ``keys`` and :meth:`Task.from_node` (parsing and validation with key-path
-errors), its units, whether it ``reports_distance``, :meth:`Task.evaluate` and
-:meth:`Task.jacobian`.
+errors), :meth:`Task.validate_in_scenario` (checks against the rest of the scenario, e.g.
+the initial posture), its units, whether it ``reports_distance``, :meth:`Task.evaluate`
+and :meth:`Task.jacobian`.
 
 **Model and data** (the Pinocchio pattern ``model.createData()``): a task object holds
 only its parameters, fixed once it is built. Whatever an evaluation needs to keep between
@@ -90,6 +91,17 @@ class Context(NamedTuple):
     kernels: str  # kernel mode of the scenario
 
 
+class ScenarioContext(NamedTuple):
+    """What a kind's :meth:`Task.validate_in_scenario` may read: the scenario once every task is built."""
+
+    rd: Reader  # raises ScenarioError with the file and the key path
+    path: str  # key path of the task's node, e.g. "tasks[2]"
+    robot: RobotModel
+    q0: np.ndarray  # initial posture (the scenario's robot.q0), one value per controlled joint
+    world: list[Obstacle]
+    tasks: dict[str, Task]  # every task of the scenario, by name
+
+
 class Task(ABC):
     """A task kind of the stack. Parameters are validated by :meth:`from_node`."""
 
@@ -127,6 +139,11 @@ class Task(ABC):
         Every kind of a scenario defines it; a task built only in code (a test's fake) need not.
         """
         raise NotImplementedError(f"{cls.__name__} cannot be built from a scenario node")
+
+    def validate_in_scenario(self, ctx: ScenarioContext) -> None:
+        """Checks of this task against the rest of the scenario (the initial posture, the other
+        tasks), made by the loader for every task once all are built; refuse with ``ctx.rd.fail``
+        and a key path under ``ctx.path``. Default: none."""
 
     def units(self, robot: RobotModel) -> tuple[str, str]:
         """(unit of x or z, unit of F) of this task on ``robot`` (default: the class's)."""

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..errors import did_you_mean
 from ..state import State
-from .base import Context, TaskEval, UnilateralConstraint
+from .base import Context, ScenarioContext, TaskEval, UnilateralConstraint
 from .joint import joint_units
 
 
@@ -31,6 +31,34 @@ class JointLimit(UnilateralConstraint):
         if jn not in robot.joint_names:
             rd.fail(f"{path}.joint", f"{jn!r} is not a controlled joint of {robot.name}; {did_you_mean(jn, robot.joint_names)}")
         return cls(ctx.name, robot.nv, robot.joint_names.index(jn), activation, K, D, kernels=ctx.kernels)
+
+    def validate_in_scenario(self, ctx: ScenarioContext) -> None:
+        """Refuse end stops that turn around (issue 14): a stop lies on the side of the
+        limit it guards, between the initial posture and that limit: an upper stop (start <
+        full) with q0 < full <= the upper limit, a lower stop (full < start) with the lower
+        limit <= full < q0 (a reversed band would start the run past full, the stop pushing
+        toward the limit). Distance bands are checked by their kind (full < start)."""
+        rd, robot, p, act = ctx.rd, ctx.robot, f"{ctx.path}.activation", self.activation
+        assert act is not None
+        s, f = act.start, act.full
+        j = self.j
+        lo, hi, qj, jn = float(robot.lower[j]), float(robot.upper[j]), float(ctx.q0[j]), robot.joint_names[j]
+        if f > s:  # an upper end stop
+            if f > hi:
+                rd.fail(p, f"an upper end stop (start < full) must reach full by the upper limit of {jn} "
+                           f"({hi:g}), got full={f:g}")
+            if qj >= f:
+                rd.fail(p, f"an upper end stop (start < full) must lie between the initial posture of {jn} "
+                           f"(q0 = {qj:g}) and its upper limit, got start={s:g}, full={f:g} (the run would "
+                           "start past full); for a lower stop give full < start")
+        else:  # a lower end stop
+            if f < lo:
+                rd.fail(p, f"a lower end stop (full < start) must reach full by the lower limit of {jn} "
+                           f"({lo:g}), got full={f:g}")
+            if qj <= f:
+                rd.fail(p, f"a lower end stop (full < start) must lie between the lower limit of {jn} and its "
+                           f"initial posture (q0 = {qj:g}), got start={s:g}, full={f:g} (the run would start "
+                           "past full); for an upper stop give start < full")
 
     def units(self, robot) -> tuple[str, str]:
         return joint_units(robot, [self.j])
