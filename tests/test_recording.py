@@ -165,6 +165,26 @@ def test_rrd_transforms_reproduce_forward_kinematics(planar3):
     assert len(tgt["Points3D:positions"]) == (len(ts) + 9) // 10  # every 10 ms
 
 
+def test_target_markers_come_from_the_kind_not_its_name(tmp_path, planar3, monkeypatch):
+    """The recording asks every task for its target point (Task.target_point): a kind that
+    declares one gets a marker whatever its name (here the manipulability constraint), and
+    the Cartesian position task's marker is its reference, the scenario file's first waypoint
+    (x, z) = (-1.0382, 0.8238) at t = 0."""
+    from nscli.tasks.manipulability import Manipulability
+
+    d, ts, _ = planar3
+    monkeypatch.setattr(Manipulability, "target_point", lambda self, data, t: np.array([0.1, 0.2, t]))
+    ents = read_rrd(write_rrd([RunData.from_dir(d)], tmp_path / "r.rrd"))
+    n = (len(ts) + 9) // 10  # one every 10 ms
+    mine = np.array([row[0] for row in ents["/continuous/world/target/singularity"]["Points3D:positions"]])
+    t = ts["t"].to_numpy()[::10]
+    np.testing.assert_allclose(mine, np.c_[np.full(n, 0.1), np.full(n, 0.2), t], atol=1e-6)
+    tcp = ents["/continuous/world/target/tcp"]["Points3D:positions"]
+    assert len(tcp) == n
+    np.testing.assert_allclose(np.array(tcp[0][0])[[0, 2]], [-1.0382, 0.8238], atol=1e-6)
+    assert not any(e.startswith("/continuous/world/target/") for e in ents if e.endswith(("joint", "wall")))
+
+
 def test_nearest_points_and_obstacles(tmp_path, planar3):
     """Distance constraints: one segment per step coloured by activation; obstacles fixed and moving."""
     d, ts, doc = planar3

@@ -184,27 +184,25 @@ class _Writer:
         self._targets()
 
     def _targets(self) -> None:
-        """Reference points of Cartesian position/pose tasks (missing axes: the frame's own position)."""
-        rr, run = self.rr, self.run
-        tasks = [(i, t) for i, t in enumerate(run.scenario.tasks) if getattr(t, "kind", "") in
-                 ("cartesian_position", "cartesian_pose") and len(getattr(t, "lin", ())) > 0]
-        if not tasks:
-            return
+        """Target markers of the tasks that have one (:meth:`Task.target_point`, e.g. the
+        reference point of Cartesian position/pose tasks), one every TARGET_PERIOD."""
         import pinocchio as pin
 
-        model = run.scenario.robot.model
+        rr, run, sc = self.rr, self.run, self.run.scenario
+        model = sc.robot.model
         data = model.createData()
+        pin.framesForwardKinematics(model, data, sc.robot.to_pin(sc.q0))  # which tasks have one: ask at q0, t = 0
+        tasks = [(i, t) for i, t in enumerate(sc.tasks) if t.target_point(data, 0.0) is not None]
+        if not tasks:
+            return
         dt = float(run.t[1] - run.t[0]) if len(run.t) > 1 else 1.0
         ks = np.arange(0, len(run.t), max(1, int(round(TARGET_PERIOD / dt))))  # a marker needs no 1 kHz
         N = len(ks)
         pos = {i: np.zeros((N, 3)) for i, _ in tasks}
         for row, k in enumerate(ks.tolist()):
-            pin.framesForwardKinematics(model, data, run.scenario.robot.to_pin(run.q[k]))
+            pin.framesForwardKinematics(model, data, sc.robot.to_pin(run.q[k]))
             for i, t in tasks:
-                p = data.oMf[t.frame_id].translation.copy()
-                ref = t.reference(float(run.t[k]))[0]
-                p[t.lin] = ref[: len(t.lin)]
-                pos[i][row] = p
+                pos[i][row] = t.target_point(data, float(run.t[k]))
         times = [rr.TimeColumn(TIMELINE, duration=run.t[ks])]
         for i, t in tasks:
             color = _palette(len(run.levels), self.index, self.m)[i]

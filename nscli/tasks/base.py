@@ -15,8 +15,8 @@ locked for the lower levels (fully at ``full`` for the continuous method).
 :mod:`nscli.registry`): its ``kind`` name and ``description`` (``nscli list tasks``), its
 scenario ``keys`` and :meth:`Task.from_node` (parsing and validation with key-path
 errors), :meth:`Task.validate_in_scenario` (checks against the rest of the scenario, e.g.
-the initial posture), its units, whether it ``reports_distance``, :meth:`Task.evaluate`
-and :meth:`Task.jacobian`.
+the initial posture), its units, whether it ``reports_distance``, :meth:`Task.evaluate`,
+:meth:`Task.jacobian` and :meth:`Task.target_point` (the recording's target marker).
 
 **Model and data** (the Pinocchio pattern ``model.createData()``): a task object holds
 only its parameters, fixed once it is built. Whatever an evaluation needs to keep between
@@ -144,6 +144,13 @@ class Task(ABC):
         """Checks of this task against the rest of the scenario (the initial posture, the other
         tasks), made by the loader for every task once all are built; refuse with ``ctx.rd.fail``
         and a key path under ``ctx.path``. Default: none."""
+
+    def target_point(self, data: Any, t: float) -> np.ndarray | None:
+        """World position [m] of this task's target at time ``t``, drawn as a marker by the rerun
+        recording; ``data``: a Pinocchio Data of the robot's model after
+        ``framesForwardKinematics`` at the step's q. None (the default): the task has no marker;
+        a task answers None at every step or at none."""
+        return None
 
     def units(self, robot: RobotModel) -> tuple[str, str]:
         """(unit of x or z, unit of F) of this task on ``robot`` (default: the class's)."""

@@ -104,6 +104,15 @@ class CartesianTask(Compliance):
     def create_data(self, state: State) -> _Data:
         return _Data(state, self.frame_id)
 
+    def target_point(self, data, t: float) -> np.ndarray | None:
+        """The frame's reference position (axes the task leaves free: the frame's own
+        position); None without position axes (cartesian_orientation)."""
+        if not len(self.lin):
+            return None
+        p = data.oMf[self.frame_id].translation.copy()
+        p[self.lin] = self.reference(t)[0][: len(self.lin)]
+        return p
+
     def geometric_jacobian(self, state: State) -> np.ndarray:
         """Rows of the LOCAL_WORLD_ALIGNED frame Jacobian [v; omega] for ``axes``."""
         return state.frame_jacobian(self.frame_id)[self.rows]
