@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Any
+from collections.abc import Collection
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -35,10 +36,10 @@ class Reader:
     def __init__(self, file: str) -> None:
         self.file = file
 
-    def fail(self, path: str, msg: str):
+    def fail(self, path: str, msg: str) -> NoReturn:
         raise ScenarioError(self.file, path, msg)
 
-    def mapping(self, node: Any, path: str, known: set[str] | frozenset[str]) -> dict:
+    def mapping(self, node: Any, path: str, known: set[str] | frozenset[str]) -> dict[str, Any]:
         if not isinstance(node, dict):
             self.fail(path, f"must be a mapping with keys {sorted(known)}, got {type(node).__name__}")
         for k in node:
@@ -46,14 +47,15 @@ class Reader:
                 self.fail(f"{path}.{k}" if path else str(k), f"unknown key; {did_you_mean(str(k), sorted(known))}")
         return node
 
-    def get(self, node: dict, key: str, path: str, default: Any = MISSING) -> Any:
+    def get(self, node: dict[str, Any], key: str, path: str, default: Any = MISSING) -> Any:
         if key not in node or node[key] is None:
             if default is MISSING:
                 self.fail(join(path, key), "is required")
             node[key] = copy.deepcopy(default)
         return node[key]
 
-    def number(self, node, key, path, default=MISSING, *, positive=False, nonneg=False) -> float:
+    def number(self, node: dict[str, Any], key: str, path: str, default: Any = MISSING, *, positive: bool = False,
+               nonneg: bool = False) -> float:
         v = self.get(node, key, path, default)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             self.fail(join(path, key), f"must be a finite number, got {short(v)}")
@@ -63,7 +65,8 @@ class Reader:
             self.fail(join(path, key), f"must be >= 0, got {short(v)}")
         return float(v)
 
-    def vector(self, node, key, path, length=None, default=MISSING, *, nonneg=False, what="") -> np.ndarray:
+    def vector(self, node: dict[str, Any], key: str, path: str, length: int | None = None, default: Any = MISSING, *,
+               nonneg: bool = False, what: str = "") -> np.ndarray:
         v = self.get(node, key, path, default)
         p = join(path, key)
         if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
@@ -77,7 +80,8 @@ class Reader:
             self.fail(p, f"values must be >= 0, got {v}")
         return arr
 
-    def gains(self, node, key, path, dim, default=MISSING, what="") -> np.ndarray:
+    def gains(self, node: dict[str, Any], key: str, path: str, dim: int, default: Any = MISSING,
+              what: str = "") -> np.ndarray:
         """A scalar (same for every coordinate) or one value per coordinate, >= 0."""
         v = self.get(node, key, path, default)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
@@ -86,25 +90,25 @@ class Reader:
             return np.full(dim, float(v))
         return self.vector(node, key, path, dim, nonneg=True, what=what)
 
-    def choice(self, node, key, path, choices, default=MISSING) -> str:
+    def choice(self, node: dict[str, Any], key: str, path: str, choices: Collection[str], default: Any = MISSING) -> str:
         v = self.get(node, key, path, default)
         if v not in choices:
             self.fail(join(path, key), f"{short(v)} is not valid; {did_you_mean(str(v), list(choices))}")
         return str(v)
 
-    def boolean(self, node, key, path, default=MISSING) -> bool:
+    def boolean(self, node: dict[str, Any], key: str, path: str, default: Any = MISSING) -> bool:
         v = self.get(node, key, path, default)
         if not isinstance(v, bool):
             self.fail(join(path, key), f"must be true or false, got {short(v)}")
         return v
 
-    def string(self, node, key, path, default=MISSING) -> str:
+    def string(self, node: dict[str, Any], key: str, path: str, default: Any = MISSING) -> str:
         v = self.get(node, key, path, default)
         if not isinstance(v, str) or not v:
             self.fail(join(path, key), f"must be a non-empty string, got {short(v)}")
         return v
 
-    def reference(self, node: dict, path: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:
+    def reference(self, node: dict[str, Any], path: str, dim: int, what: str, rpy_at: int | None = None) -> Reference:
         """``target`` (constant) or ``trajectory`` of ``dim`` values (its kinds:
         :func:`nscli.trajectory.parse_trajectory`); rpy_at: index of an rpy triple in them."""
         if ("target" in node) == ("trajectory" in node):

@@ -23,7 +23,7 @@ import pkgutil
 import sys
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 from .projectors.base import Method
 from .tasks.base import Task
@@ -31,13 +31,16 @@ from .tasks.base import Task
 TASK_GROUP = "nscli.tasks"
 METHOD_GROUP = "nscli.methods"
 
+#: the base class of an Entry: Task (task_kinds) or Method (methods)
+T = TypeVar("T", Task, Method)
+
 
 @dataclass(frozen=True)
-class Entry:
+class Entry(Generic[T]):
     """One kind or method: its name, class and where it comes from."""
 
     name: str
-    cls: type
+    cls: type[T]
     origin: str  # "nscli" or "plugin <entry point> (<distribution> <version>)"
 
     @property
@@ -60,17 +63,19 @@ class PluginProblem:
 
 class _Registry:
     def __init__(self) -> None:
-        self.tasks: dict[str, Entry] = {}
-        self.methods: dict[str, Entry] = {}
+        self.tasks: dict[str, Entry[Task]] = {}
+        self.methods: dict[str, Entry[Method]] = {}
         self.problems: list[PluginProblem] = []
 
 
 _REG: _Registry | None = None
 
 
-def _shipped(package: str, base: type, attr: str) -> list[type]:
+# base: the abstract Task or Method, only an issubclass() filter (a type[T] parameter would
+# take concrete classes only: mypy's type-abstract)
+def _shipped(package: str, base: type, attr: str) -> list[type[Any]]:
     pkg = importlib.import_module(package)
-    out = []
+    out: list[type[Any]] = []
     for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
         mod = importlib.import_module(f"{package}.{info.name}")
         for obj in vars(mod).values():
@@ -86,7 +91,7 @@ def _origin(ep: Any) -> str:
     return f"plugin {ep.name!r} ({ep.value}, distribution {where})"
 
 
-def _plugins(reg: _Registry, group: str, base: type, attr: str, table: dict[str, Entry]) -> None:
+def _plugins(reg: _Registry, group: str, base: type, attr: str, table: dict[str, Entry[Any]]) -> None:
     try:
         eps = sorted(metadata.entry_points(group=group), key=lambda e: (e.name, e.value))
     except Exception as exc:  # a broken installed distribution's metadata
@@ -121,10 +126,10 @@ def _load() -> _Registry:
     global _REG
     if _REG is None:
         reg = _Registry()
-        for cls in _shipped("nscli.tasks", Task, "kind"):
-            reg.tasks[cls.kind] = Entry(cls.kind, cls, "nscli")
-        for cls in _shipped("nscli.projectors", Method, "name"):
-            reg.methods[cls.name] = Entry(cls.name, cls, "nscli")
+        for kind in _shipped("nscli.tasks", Task, "kind"):
+            reg.tasks[kind.kind] = Entry(kind.kind, kind, "nscli")
+        for method in _shipped("nscli.projectors", Method, "name"):
+            reg.methods[method.name] = Entry(method.name, method, "nscli")
         _plugins(reg, TASK_GROUP, Task, "kind", reg.tasks)
         _plugins(reg, METHOD_GROUP, Method, "name", reg.methods)
         for p in reg.problems:
@@ -139,12 +144,12 @@ def reload() -> None:
     _REG = None
 
 
-def task_kinds() -> dict[str, Entry]:
+def task_kinds() -> dict[str, Entry[Task]]:
     """kind -> Entry of every task kind (shipped first)."""
     return _load().tasks
 
 
-def methods() -> dict[str, Entry]:
+def methods() -> dict[str, Entry[Method]]:
     """name -> Entry of every method (shipped first)."""
     return _load().methods
 

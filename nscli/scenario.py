@@ -25,6 +25,7 @@ from .reader import Reader
 from .robot import RobotModel, available_robots, load_robot_spec, robot_model, spec_from_urdf
 from .schedule import Event, Schedule, ScheduleError
 from .tasks.base import COMMON_KEYS, Compliance, Context, Task
+from .tasks.joint_limit import JointLimit
 from .trajectory import Reference
 from .world import Obstacle, check_physical, read_physical
 from .writing import folder_name_problem
@@ -204,7 +205,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
         rd.fail("sim.duration", f"must be at least one step (dt = {dt})")
     sim = SimSpec(
         dt, duration,
-        tuple(rd.vector(snode, "gravity", "sim", 3, [0.0, 0.0, -9.81]).tolist()),  # type: ignore[arg-type]
+        tuple(rd.vector(snode, "gravity", "sim", 3, [0.0, 0.0, -9.81]).tolist()),
         rd.number(snode, "max_joint_velocity", "sim", 100.0, positive=True),
         rd.boolean(snode, "torque_limits", "sim", True),
     )
@@ -362,7 +363,9 @@ def _schedule(rd: Reader, top: dict, tasks: list[Task], proj: ProjectorSpec, sim
                 rd.fail(p, f"{name!r} is not a task of this scenario; {did_you_mean(str(name), names)}")
             return names.index(name)
 
-        level, changes = None, {}
+        level: int | None = None
+        changes: dict[str, Any] = {}
+        idx: tuple[int, ...]
         if kind in ("activate", "deactivate"):
             idx = (task_index(val, f"{path}.{kind}"),)
         elif kind == "swap":
@@ -481,7 +484,7 @@ def _check_end_stops(rd: Reader, tasks: list[Task], robot: RobotModel, q0: np.nd
     limit <= full < q0 (a reversed band would start the run past full, the stop pushing
     toward the limit). Distance bands are checked by their kind (full < start)."""
     for i, task in enumerate(tasks):
-        if getattr(task, "kind", "") != "joint_limit":
+        if getattr(task, "kind", "") != "joint_limit" or not isinstance(task, JointLimit):
             continue
         p = f"tasks[{i}].activation"
         s, f = task.activation.start, task.activation.full

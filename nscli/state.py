@@ -12,11 +12,17 @@ belongs to one ``Model``. Its ``kernels`` mode (compiled | numpy) is a parameter
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+import numpy.typing as npt
 import pinocchio as pin
 
 from .kernels import check_mode, lazy
 from .robot import RobotModel
+
+if TYPE_CHECKING:
+    from .tasks.base import Task
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 ks = lazy("step")  # nscli.kernels.step, imported at its first use
@@ -44,7 +50,15 @@ class State:
         kernels: "compiled" or "numpy" (Cholesky here; the tasks' data follow their own mode).
     """
 
-    def __init__(self, robot: RobotModel, gravity: np.ndarray, need_coriolis: bool = False, *,
+    # set by update() (q, v and t also by __init__); qp: Pinocchio's configuration of q
+    qp: np.ndarray
+    M: np.ndarray
+    g: np.ndarray
+    L: np.ndarray
+    Linv: np.ndarray
+    C: np.ndarray
+
+    def __init__(self, robot: RobotModel, gravity: npt.ArrayLike, need_coriolis: bool = False, *,
                  kernels: str = "compiled") -> None:
         self.robot = robot
         self.model = robot.model.copy()
@@ -57,12 +71,12 @@ class State:
         self.v = np.zeros(self.n)
         self._jac: dict[int, np.ndarray] = {}
         self._jac_rate: dict[int, np.ndarray] = {}
-        self._data_rate = None  # Data of computeJointJacobiansTimeVariation (frame_jacobian_rate)
+        self._data_rate: Any = None  # pinocchio Data of computeJointJacobiansTimeVariation (frame_jacobian_rate)
         self._rate_ready = False
         self._full_M: bool | None = None
         self.kernels = check_mode(kernels)
         self._compiled = self.kernels == "compiled"
-        self._task_data: dict = {}  # task -> its data for this State (Task.create_data)
+        self._task_data: dict[Task, Any] = {}  # task -> its data for this State (Task.create_data)
         self._h: np.ndarray | None = None
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, kinematics_only: bool = False) -> None:
@@ -96,7 +110,7 @@ class State:
         if self.need_coriolis:
             self.C = pin.computeCoriolisMatrix(m, d, q, v).copy()
 
-    def task_data(self, task):
+    def task_data(self, task: Task) -> Any:
         """The per-State data of ``task`` (``task.create_data(self)`` on first use)."""
         d = self._task_data.get(task, self)
         if d is self:

@@ -168,7 +168,7 @@ def _diff(a: Any, b: Any, path: str, out: list[str]) -> None:
         for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _diff(x, y, f"{path}[{i}]", out)
     elif a != b:
-        empty = (None, [], {})
+        empty: tuple[Any, ...] = (None, [], {})
         if not ((a is _ABSENT and b in empty) or (b is _ABSENT and a in empty)):  # a key added empty: no change
             out.append(f"{path}: {_short(a)} -> {_short(b)}")
 

@@ -129,7 +129,7 @@ class Method(ABC):
 
     @classmethod
     @abstractmethod
-    def from_node(cls, node: dict, rd: Reader, path: str, shape: str) -> Method:
+    def from_node(cls, node: dict[str, Any], rd: Reader, path: str, shape: str) -> Method:
         """Parse and validate the method's keys of the ``projector:`` node at ``path``.
 
         Every method parses the node (with defaults for all its keys), not only the chosen

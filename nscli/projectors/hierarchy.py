@@ -39,6 +39,7 @@ activations are.
 from __future__ import annotations
 
 from abc import abstractmethod
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -155,12 +156,13 @@ class Hierarchy(Resolver):
     def full_stack(self) -> list[tuple[int, float]]:
         return [(i, 1.0) for i in range(self.r)]
 
-    def _entry_levels(self, stack) -> list[int]:
+    def _entry_levels(self, stack: list[tuple[int, float]] | None) -> list[int]:
         """Level of each stack entry: the tasks' levels for the fixed stack; under a schedule
         every entry is a level of its own (shared levels and schedules are not combined)."""
         return list(self.levels) if stack is None else list(range(len(stack)))
 
-    def factors(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None = None):
+    def factors(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None = None
+                ) -> Iterator[tuple[int, int, float, np.ndarray, np.ndarray, float, np.ndarray]]:
         """Yield (entry, task index, presence, B, J~, gate, a) per stack entry (the algorithm above).
 
         ``stack`` lists (task index, presence p) from the highest level down (default: every
@@ -212,7 +214,8 @@ class Hierarchy(Resolver):
 
     solve = compute  # the Resolver interface (same call, no extra frame per step)
 
-    def _compute_compiled(self, state: State, evals: list[TaskEval], stack, out: LevelsOut | None) -> LevelsOut:
+    def _compute_compiled(self, state: State, evals: list[TaskEval], stack: list[tuple[int, float]] | None,
+                          out: LevelsOut | None) -> LevelsOut:
         r, n = self.r, state.n
         J = np.concatenate([ev.J for ev in evals])
         F = np.concatenate([ev.F for ev in evals])
@@ -285,7 +288,8 @@ class Hierarchy(Resolver):
             leak_force[i] = float(np.linalg.norm(_pinv_t_times(J, bq)))
         return LevelsOut(tau, raw, gate, act_min, leak_acc, leak_force)
 
-    def projectors(self, state: State, evals: list[TaskEval], stack=None) -> list[np.ndarray]:
+    def projectors(self, state: State, evals: list[TaskEval],
+                   stack: list[tuple[int, float]] | None = None) -> list[np.ndarray]:
         """The torque projectors N_e per stack entry (tau_e = p N_e J^T F), for tests and plots."""
         L, Linv = self._metric(state)
         out = []

@@ -45,6 +45,7 @@ from ..state import State
 
 if TYPE_CHECKING:
     from ..robot import RobotModel
+    from ..trajectory import Reference
     from ..world import Obstacle
 
 #: keys every task node may have besides those of its kind
@@ -121,7 +122,7 @@ class Task(ABC):
         return self.activation is not None
 
     @classmethod
-    def from_node(cls, node: dict, ctx: Context) -> Task:
+    def from_node(cls, node: dict[str, Any], ctx: Context) -> Task:
         """Build the task from its scenario node (keys already checked against COMMON_KEYS | keys).
 
         Every kind of a scenario defines it; a task built only in code (a test's fake) need not.
@@ -164,7 +165,7 @@ class Task(ABC):
 class Compliance(Task):
     """A regular task with a quadratic potential: F = -K x~ - D (x' - x'_d)."""
 
-    def __init__(self, name: str, dim: int, K: np.ndarray, D: np.ndarray, reference, *,
+    def __init__(self, name: str, dim: int, K: np.ndarray, D: np.ndarray, reference: Reference, *,
                  kernels: str = "compiled") -> None:
         super().__init__(name, dim, kernels=kernels)
         self.K = np.asarray(K, dtype=float)  # (m,) diagonal stiffness
@@ -190,6 +191,7 @@ class UnilateralConstraint(Task):
 
     #: direction of the activation when the node gives one end and a slope (None: required)
     default_direction: ClassVar[str | None] = None
+    activation: Activation  # a constraint always has one (set by __init__)
 
     def __init__(self, name: str, activation: Activation, K: float, D: float, *, kernels: str = "compiled") -> None:
         super().__init__(name, 1, kernels=kernels)
@@ -207,7 +209,7 @@ class UnilateralConstraint(Task):
         return TaskEval(J, np.zeros(1), np.zeros(1), 0.0, z, zdot=zdot)
 
     @classmethod
-    def spring(cls, node: dict, ctx: Context) -> tuple[Activation, float, float]:
+    def spring(cls, node: dict[str, Any], ctx: Context) -> tuple[Activation, float, float]:
         """(activation, K, D) of a constraint node: ``activation``, scalar ``stiffness`` and ``damping``."""
         rd, path = ctx.rd, ctx.path
         K = rd.number(node, "stiffness", path, nonneg=True)
@@ -215,7 +217,7 @@ class UnilateralConstraint(Task):
         return cls.parse_activation(node, ctx), K, D
 
     @classmethod
-    def parse_activation(cls, node: dict, ctx: Context) -> Activation:
+    def parse_activation(cls, node: dict[str, Any], ctx: Context) -> Activation:
         """The ``activation`` node: {start, full}, or one end with n_max or the 2012 eq. (20) budget."""
         rd, path = ctx.rd, ctx.path
         p = f"{path}.activation"
