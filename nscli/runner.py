@@ -28,6 +28,7 @@ from .plant import Plant
 from .projectors.base import DIAGNOSTICS, LevelsOut, Problem
 from .scenario import Scenario
 from .state import State
+from .tasks.base import JacobianRate
 from .world import physical
 
 compiled_compensation = lazy("compensation")  # nscli.kernels.*, imported at their first use
@@ -124,10 +125,13 @@ class Controller:
         # tau_mu, unless the method's torques already compensate C(q, q') q' (e.g. tsid's inverse dynamics)
         self.comp = sc.controller.coriolis_compensation and not type(self.method).compensates_coriolis
         if self.comp:
-            self.state_p = self.state_m = None  # States at q +- h u, built if fd_configurations
+            self.state_p: State | None = None  # States at q +- h u, built if fd_configurations
+            self.state_m: State | None = None
+            # the regular tasks with a jacobian_rate (all of them, in order, unless fd_configurations)
+            self._rated = [t for i in self.regular if isinstance(t := sc.tasks[i], JacobianRate)]
             #: tau_mu's outer configurations by kinematics at q +- h u (the former way) instead of
             #: first order from C and the tasks' jacobian_rate: for kinds without one, and tests
-            self.fd_configurations = not all(hasattr(sc.tasks[i], "jacobian_rate") for i in self.regular)
+            self.fd_configurations = len(self._rated) < len(self.regular)
             n = sc.robot.nv
             dims = [sc.tasks[i].dim for i in self.regular]
             self._off = np.concatenate(([0], np.cumsum(dims))).astype(np.int64)  # level row offsets
@@ -169,8 +173,8 @@ class Controller:
             J0[rows] = tasks[i].jacobian(state) if evals is None else evals[i].J
         if self.compiled and not self.fd_configurations:  # the first-order configurations in the kernel
             Jd = self._Jd
-            for i, rows in self._rows:
-                Jd[rows] = tasks[i].jacobian_rate(state)
+            for (_, rows), task in zip(self._rows, self._rated):
+                Jd[rows] = task.jacobian_rate(state)
             return compiled_compensation.tau_mu_first_order(state.M, state.C, J0, Jd, off, v, FD_STEP)
         M3[0] = state.M
         if self.fd_configurations:
@@ -180,9 +184,9 @@ class Controller:
             Md = state.C + state.C.T
             np.add(state.M, s * Md, out=M3[1])
             np.subtract(state.M, s * Md, out=M3[2])
-            for j, i in enumerate(self.regular):
+            for j, task in enumerate(self._rated):
                 a, b = off[j], off[j + 1]
-                Jd = s * tasks[i].jacobian_rate(state)
+                Jd = s * task.jacobian_rate(state)
                 np.add(J3[0, a:b], Jd, out=J3[1, a:b])
                 np.subtract(J3[0, a:b], Jd, out=J3[2, a:b])
         if self.compiled:
@@ -193,7 +197,7 @@ class Controller:
 
     def _configurations_fd(self, state: State, u: np.ndarray) -> None:
         """M3[1:], J3[1:] at q +- h u from kinematics there (two extra passes)."""
-        if self.state_p is None:
+        if self.state_p is None or self.state_m is None:
             g = self.sc.sim.gravity
             self.state_p = State(self.sc.robot, g, kernels=self.kernels)
             self.state_m = State(self.sc.robot, g, kernels=self.kernels)
@@ -203,8 +207,8 @@ class Controller:
         self._M3[1], self._M3[2] = sp.M, sm.M
         tasks, off = self.sc.tasks, self._off
         for j, i in enumerate(self.regular):
-            self._J3[1, off[j]:off[j + 1]] = tasks[i].jacobian(sp)  # type: ignore[attr-defined]
-            self._J3[2, off[j]:off[j + 1]] = tasks[i].jacobian(sm)  # type: ignore[attr-defined]
+            self._J3[1, off[j]:off[j + 1]] = tasks[i].jacobian(sp)
+            self._J3[2, off[j]:off[j + 1]] = tasks[i].jacobian(sm)
 
 
 def simulate(sc: Scenario, progress=None) -> RunResult:

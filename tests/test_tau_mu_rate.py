@@ -12,6 +12,8 @@ h = 1e-5 and 1e-6 (rounding) and ~3e-7 at h = 1e-3 (truncation). Bound: 1e-6.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -19,6 +21,7 @@ from nscli.kernels import using
 from nscli.runner import Controller
 from nscli.scenario import load_dict, load_scenario
 from nscli.state import State
+from nscli.tasks.base import Compliance
 
 from scenario_runs import SCEN
 
@@ -62,6 +65,40 @@ def test_first_order_tau_mu_matches_kinematics_at_q_plus_minus_h(name, mode):
             b = ctl.tau_mu(st).copy()
             assert np.abs(b).max() > 1e-3  # a non-trivial tau_mu
             assert np.abs(a - b).max() <= 1e-6 * np.abs(b).max()
+
+
+class _NoRate(Compliance):
+    """A regular task kind without a jacobian_rate (a plugin's): the same task as ``inner``."""
+
+    def __init__(self, inner) -> None:
+        super().__init__(inner.name, inner.dim, inner.K, inner.D, inner.reference, kernels=inner.kernels)
+        self.inner = inner
+
+    def evaluate(self, state):
+        return self.inner.evaluate(state)
+
+    def jacobian(self, state):
+        return self.inner.jacobian(state)
+
+
+@pytest.mark.parametrize("mode", ["compiled", "numpy"])
+def test_a_regular_kind_without_jacobian_rate_takes_kinematics_at_q_plus_minus_h(mode):
+    """One regular task of the stack has no jacobian_rate: the controller takes tau_mu's outer
+    configurations from kinematics at q +- h u for the whole stack, which is exactly what the
+    stack of the shipped kinds gives on that path (the same Jacobians at the same States)."""
+    with using(mode):
+        sc = _scenario("panda")
+        own = dataclasses.replace(sc, tasks=[sc.tasks[0], _NoRate(sc.tasks[1]), sc.tasks[2]])
+        assert not hasattr(own.tasks[1], "jacobian_rate")
+        ctl, ref = Controller(own), Controller(sc)
+        assert ctl.fd_configurations and not ref.fd_configurations
+        ref.fd_configurations = True
+        st = State(sc.robot, np.array(sc.sim.gravity), need_coriolis=True, kernels=sc.kernels)
+        for q, v in _states(sc, 4):
+            st.update(0.3, q, v)
+            want = ref.tau_mu(st).copy()
+            assert np.abs(want).max() > 1e-3  # a non-trivial tau_mu
+            np.testing.assert_array_equal(ctl.tau_mu(st), want)
 
 
 def test_first_order_tau_mu_compiled_vs_numpy():

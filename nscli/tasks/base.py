@@ -33,7 +33,7 @@ mode); the numpy code beside each compiled call is the definition.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -160,6 +160,17 @@ class Task(ABC):
         sp.update(state.t, state.q + h * state.v, state.v, kinematics_only=True)
         sm.update(state.t, state.q - h * state.v, state.v, kinematics_only=True)
         return (self.jacobian(sp) - self.jacobian(sm)) @ state.v / (2.0 * h)
+
+
+@runtime_checkable
+class JacobianRate(Protocol):
+    """A kind that gives dJ/dt along q' (optional, for regular tasks): tau_mu (2013 eq. (22))
+    then takes its configurations q +- h q' to first order, without kinematics there; if a
+    regular task of the stack has none, the runner differences J at q +- h q'."""
+
+    def jacobian_rate(self, state: State) -> np.ndarray:
+        """dJ/dt (dim, n) at ``state``, along its q' (the reference held at t)."""
+        ...
 
 
 class Compliance(Task):
