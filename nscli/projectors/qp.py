@@ -65,7 +65,8 @@ constraints as hard inequalities (no slack), the bounds.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from collections.abc import Callable
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 
@@ -123,6 +124,21 @@ def _scale(A: np.ndarray) -> float:
 
 class QPError(RuntimeError):
     """A level QP was not solved (proxsuite's status in the message)."""
+
+
+class LevelQP(Protocol):
+    """A level QP of fixed dimensions (n variables, n_eq equality and n_in inequality rows),
+    solved again at every step (warm-started where the solver can)."""
+
+    n: int
+    n_eq: int
+    n_in: int
+
+    def solve(self, H: np.ndarray, g: np.ndarray, A: np.ndarray | None, b: np.ndarray | None, C: np.ndarray,
+              lo: np.ndarray, hi: np.ndarray, lbox: np.ndarray, ubox: np.ndarray) -> tuple[np.ndarray, str]:
+        """(x, status) of min 1/2 x^T H x + g^T x s.t. A x = b (None: no equality rows),
+        lo <= C x <= hi, lbox <= x <= ubox; status "solved", "infeasible" or the solver's own word."""
+        ...
 
 
 class _LevelQP:
@@ -186,7 +202,7 @@ class _DaqpQP:
 
 
 #: the level QP solvers (``projector.qp_solver``)
-SOLVERS = {"daqp": _DaqpQP, "proxsuite": _LevelQP}
+SOLVERS: dict[str, Callable[[int, int, int], LevelQP]] = {"daqp": _DaqpQP, "proxsuite": _LevelQP}
 
 
 def _empty(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -200,9 +216,9 @@ class HQP:
         self.n = n
         self.rho = float(regularization)
         self.solver = SOLVERS[solver]
-        self._qps: dict[tuple, object] = {}
+        self._qps: dict[tuple, LevelQP] = {}
 
-    def _qp(self, key: tuple, n: int, n_eq: int, n_in: int):
+    def _qp(self, key: tuple, n: int, n_eq: int, n_in: int) -> LevelQP:
         qp = self._qps.get(key)
         if qp is None or (qp.n, qp.n_eq, qp.n_in) != (n, n_eq, n_in):
             qp = self._qps[key] = self.solver(n, n_eq, n_in)

@@ -85,12 +85,16 @@ import pinocchio as pin
 from ..reader import Reader
 from ..state import State
 from ..tasks.base import TaskEval
+from ..tasks.cartesian import CartesianTask
+from ..tasks.joint import JointTask
+from ..tasks.joint_limit import JointLimit
 from .base import LevelsOut, Method, Problem, Resolver
 from .qp import BOUND_MARGIN, active_changes
 from .weighted import parse_weights, task_weights, unknown_weight
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
+    from ..tsid_env import Worker
 
 #: bound TSID's joint-bounds task uses for "no bound"
 NO_BOUND = 1e10
@@ -179,7 +183,7 @@ class TsidResolver(Resolver):
         self.w = task_weights(problem, method)
         reg = [i for i, t in enumerate(self.tasks) if not t.is_constraint]
         self.top = reg[0] if reg else 0
-        self.worker = None
+        self.worker: Worker | None = None
         self.spec: dict | None = None
         self.status = np.zeros(len(STATUS) + 1, dtype=np.int64)
         self.failed_at: float | None = None
@@ -199,7 +203,7 @@ class TsidResolver(Resolver):
         Minv = state.Linv.T @ state.Linv
         out = []
         for i, t in enumerate(self.tasks):
-            if t.kind == "joint_limit":
+            if isinstance(t, JointLimit):
                 act = t.activation
                 lower, upper = np.full(n, -NO_BOUND), np.full(n, NO_BOUND)
                 acc = np.full(n, NO_BOUND)
@@ -210,7 +214,7 @@ class TsidResolver(Resolver):
                 acc[t.j] = t.K * abs(act.full - act.start) * Minv[t.j, t.j]
                 out.append({"kind": "bounds", "name": t.name, "lower": lower.tolist(), "upper": upper.tolist(),
                             "acc": acc.tolist()})
-            elif t.kind == "joint":
+            elif isinstance(t, JointTask):
                 lam = inverse_inertia_diag(t.J, Minv)
                 mask, kp, kd = np.zeros(n), np.zeros(n), np.zeros(n)
                 mask[t.idx] = 1.0
@@ -218,7 +222,8 @@ class TsidResolver(Resolver):
                 kd[t.idx] = lam * t.D
                 out.append({"kind": "posture", "name": t.name, "mask": mask.tolist(), "kp": kp.tolist(),
                             "kd": kd.tolist(), "weight": float(self.w[i])})
-            else:  # Cartesian
+            else:
+                assert isinstance(t, CartesianTask)  # the kinds of EXPRESSIBLE (refusal)
                 J = state.frame_jacobian(t.frame_id)[t.rows]  # TSID's rows: the geometric Jacobian
                 lam = inverse_inertia_diag(J, Minv)
                 mask, kp, kd = np.zeros(6), np.zeros(6), np.zeros(6)
@@ -239,15 +244,17 @@ class TsidResolver(Resolver):
         """[t, q, v, references of every task] (see :mod:`nscli.tsid_worker`)."""
         n = self.n
         x = self._x
+        assert x is not None  # made by _start
         x[0] = state.t
         x[1:1 + n] = state.q
         x[1 + n:1 + 2 * n] = state.v
         k = 1 + 2 * n
         for t in self.tasks:
-            if t.kind == "joint_limit":
+            if isinstance(t, JointLimit):
                 continue
+            assert isinstance(t, (JointTask, CartesianTask))  # the kinds of EXPRESSIBLE (refusal)
             ref_x, ref_v = t.reference(state.t)
-            if t.kind == "joint":
+            if isinstance(t, JointTask):
                 x[k:k + n] = state.q
                 x[k + n:k + 2 * n] = 0.0
                 x[k + t.idx] = ref_x
@@ -274,7 +281,7 @@ class TsidResolver(Resolver):
             k += 18
         return x
 
-    def _start(self, state: State) -> None:
+    def _start(self, state: State) -> Worker:
         from .. import tsid_worker
         from ..tsid_env import Worker
 
@@ -282,14 +289,14 @@ class TsidResolver(Resolver):
         self._x = np.zeros(tsid_worker.step_size(self.spec))
         self.worker = Worker(self.spec, self.python)
         weakref.finalize(self, self.worker.close)  # a resolver dropped without summary() still ends its worker
+        return self.worker
 
     # --- the step -------------------------------------------------------------------
 
     def solve(self, state: State, evals: list[TaskEval], stack, out: LevelsOut) -> LevelsOut:
         assert stack is None, "method tsid refuses schedules"
-        if self.worker is None:
-            self._start(state)
-        r = self.worker.step(self.step_message(state))
+        worker = self.worker if self.worker is not None else self._start(state)
+        r = worker.step(self.step_message(state))
         self.last = r
         st = int(r[0])
         self.status[st if 0 <= st < len(STATUS) else len(STATUS)] += 1

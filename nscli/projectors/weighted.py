@@ -33,7 +33,8 @@ acceleration. These extra solves (one per regular level) are diagnostics: with
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -42,7 +43,20 @@ from ..state import State
 from ..tasks.base import TaskEval
 from .base import LevelsOut, Method, Problem, Resolver
 from .hierarchy import _pinv_t_times
-from .qp import EPS_ABS, SOLVERS, BoundChanges, barrier_refusal, QPError, QPStep, Row, active_changes, bounds, effort_bound, entry_rows
+from .qp import (
+    EPS_ABS,
+    SOLVERS,
+    BoundChanges,
+    LevelQP,
+    QPError,
+    QPStep,
+    Row,
+    active_changes,
+    barrier_refusal,
+    bounds,
+    effort_bound,
+    entry_rows,
+)
 
 #: weight of the slacks where the hard constraints are infeasible
 SLACK_WEIGHT = 1e6
@@ -99,7 +113,14 @@ def unknown_weight(weights: dict[str, float], sc) -> tuple[str, str] | None:
     return None
 
 
-def task_weights(problem: Problem, method: WeightedQP) -> np.ndarray:
+class TaskWeighting(Protocol):
+    """The weights of a method that weighs its tasks (weighted, tsid)."""
+
+    weights: dict[str, float]  # task name -> w
+    weight_ratio: float  # w of the regular levels below the first: weight_ratio ** rank
+
+
+def task_weights(problem: Problem, method: TaskWeighting) -> np.ndarray:
     """w_i of every task (constraints: 0, they are hard)."""
     reg_levels = sorted({lv for t, lv in zip(problem.tasks, problem.levels) if not t.is_constraint})
     rank = {lv: k for k, lv in enumerate(reg_levels)}
@@ -123,7 +144,7 @@ class WeightedResolver(Resolver):
         self.solver = SOLVERS[method.solver]
         self.step = QPStep(problem)
         self.effort = effort_bound(problem)
-        self._qps: dict[tuple, _LevelQP] = {}
+        self._qps: dict[tuple, LevelQP] = {}
         self.prev_active: np.ndarray | None = None
         self.changes = np.zeros(len(self.tasks), dtype=np.int64)
         self.active_steps = np.zeros(len(self.tasks), dtype=np.int64)
@@ -178,12 +199,12 @@ class WeightedResolver(Resolver):
             qp = self._qps[key] = self.solver(n, 0, n_in)
         return qp
 
-    def _step_costs(self, rows, evals) -> list[tuple[list[int], list[tuple[float, Row]]]]:
+    def _step_costs(self, rows, evals) -> list[tuple[Sequence[int], list[tuple[float, Row]]]]:
         """Per regular level of the step (priority order): its tasks and one weighted cost row
         block per task (tasks sharing a level keep their own weights). The rank, and so the
         default weight, is the level's place among the step's regular levels: under a
         schedule a swap or move changes it."""
-        out = []
+        out: list[tuple[Sequence[int], list[tuple[float, Row]]]] = []
         for rank, (row, ts) in enumerate((r, t) for r, t in rows if not r.inequality):
             costs, a = [], 0
             for i in ts:
