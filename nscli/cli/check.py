@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 from rich.markup import escape
@@ -12,6 +13,11 @@ from rich.table import Table
 from .. import _data
 from .. import check as chk
 from . import report
+
+if TYPE_CHECKING:
+    from rich.console import JustifyMethod
+
+    from ..jobs import Outcome
 
 DEFAULT_SUITE = Path("scenarios") / "suite.yaml"
 STYLE = {"ok": "", "improved": "green", "regressed": "bold red", "missing": "bold red", "new": "cyan",
@@ -47,9 +53,11 @@ def run_table(r: chk.RunCheck, brief: bool) -> Table | None:
     if not rows and not exps:
         return None
     t = Table(title=f"{r.spec.key}: {_styled(r.status)}  ({r.wall_s:.1f} s)", title_justify="left")
-    for name, just in [("metric", "left"), ("baseline", "right"), ("now", "right"), ("change", "right"),
-                       ("tolerance", "right"), ("better", "left"), ("status", "left")]:
-        t.add_column(name, justify=just)  # type: ignore[arg-type]
+    columns: list[tuple[str, JustifyMethod]] = [("metric", "left"), ("baseline", "right"), ("now", "right"),
+                                                ("change", "right"), ("tolerance", "right"), ("better", "left"),
+                                                ("status", "left")]
+    for name, just in columns:
+        t.add_column(name, justify=just)
     for i, x in enumerate(rows):
         t.add_row(escape(x.metric), escape(chk.fmt(x.baseline)) if x.in_baseline else "-",
                   escape(chk.fmt(x.now)) if x.in_now else "-", _change(x), x.tolerance.describe(),
@@ -135,7 +143,7 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
         raise click.BadParameter(exc.message, param_hint="--only") from None
     done = [0]
 
-    def progress(o: chk.Outcome) -> None:
+    def progress(o: Outcome) -> None:
         done[0] += 1
         state = "could not run" if o.error else "ran"
         click.echo(f"[{done[0]}/{total}] {state} {o.key} ({o.wall_s:.1f} s)", err=True)
