@@ -72,10 +72,10 @@ def convex_bodies(rm: RobotModel) -> list[Body]:
         elif isinstance(gm, coal.Cylinder):
             shape = g.Shape("cylinder", half=(float(gm.radius), float(gm.radius), float(gm.halfLength)))
         elif isinstance(gm, coal.Box):
-            shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
+            shape = g.Shape("box", half=g.vec3(gm.halfSide))
         elif go.meshPath and hasattr(gm, "vertices") and gm.num_vertices > 0:
             # its hull is built (and a mesh without one refused) for the links a constraint names
-            shape = g.Shape("mesh", mesh=str(go.meshPath), scale=tuple(float(x) for x in go.meshScale))
+            shape = g.Shape("mesh", mesh=str(go.meshPath), scale=g.vec3(go.meshScale))
         else:
             continue
         out.append(Body(go.name, link, go.parentJoint, go.placement, shape))
@@ -103,7 +103,7 @@ def robot_bodies(rm: RobotModel, geom) -> list[Body]:
                 h = gm.halfLength
                 shape = g.capsule(gm.radius, (0, 0, -h), (0, 0, h))
             elif isinstance(gm, coal.Box):
-                shape = g.Shape("box", half=tuple(float(x) for x in gm.halfSide))
+                shape = g.Shape("box", half=g.vec3(gm.halfSide))
             elif hasattr(gm, "vertices") and gm.num_vertices > 0:  # a mesh: the capsule fitted to its vertices
                 shape = g.fit_capsule(np.array(gm.vertices()))
                 out.append(Body(go.name, link, go.parentJoint, go.placement, shape, fitted=True))

@@ -16,9 +16,10 @@ dd/dq = n^T (J_pa - J_pb).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -67,17 +68,23 @@ class Shape:
         return np.array(self.half)
 
 
-def sphere(radius: float, center=(0.0, 0.0, 0.0)) -> Shape:
-    c = tuple(float(x) for x in center)
-    return Shape("capsule", float(radius), c, c)  # type: ignore[arg-type]
+def vec3(values: Iterable[Any]) -> tuple[float, float, float]:
+    """Three numbers as a tuple of floats (a point, half extents, a scale)."""
+    x, y, z = values
+    return float(x), float(y), float(z)
 
 
-def capsule(radius: float, p0, p1) -> Shape:
-    return Shape("capsule", float(radius), tuple(map(float, p0)), tuple(map(float, p1)))  # type: ignore[arg-type]
+def sphere(radius: float, center: Iterable[float] = (0.0, 0.0, 0.0)) -> Shape:
+    c = vec3(center)
+    return Shape("capsule", float(radius), c, c)
 
 
-def box(size) -> Shape:
-    return Shape("box", half=tuple(0.5 * float(s) for s in size))  # type: ignore[arg-type]
+def capsule(radius: float, p0: Iterable[float], p1: Iterable[float]) -> Shape:
+    return Shape("capsule", float(radius), vec3(p0), vec3(p1))
+
+
+def box(size: Iterable[float]) -> Shape:
+    return Shape("box", half=vec3(0.5 * float(s) for s in size))
 
 
 # --- exact closed forms --------------------------------------------------------------

@@ -87,10 +87,10 @@ def mismatch(path: Path) -> str | None:
     if path.suffix.lower() == ".mcap":
         if not (folder / "metrics.json").is_file():
             return None
-        want = metrics_run_ids(folder) or []
-        got = mcap_run_id(path)
-        if got is None or got not in want:
-            return f"{path.name} was written by run {got or '(unknown: older nscli)'}, metrics.json by run {want[0]}"
+        ids = metrics_run_ids(folder) or []
+        got_id = mcap_run_id(path)
+        if got_id is None or got_id not in ids:
+            return f"{path.name} was written by run {got_id or '(unknown: older nscli)'}, metrics.json by run {ids[0]}"
         return None
     if not (folder / "metrics.json").is_file() and path.name != COMPARE_RERUN_FILE:
         return None

@@ -11,13 +11,16 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..activation import Activation
 from ..errors import NscliError
 from ..metrics import flatten  # noqa: F401 - re-exported for plots and recordings
+
+if TYPE_CHECKING:
+    from ..bodies import Body
 
 
 @dataclass(frozen=True)
@@ -216,7 +219,7 @@ def constraint_bodies(sc) -> list:
     return out
 
 
-def body_placements(robot, bodies=None) -> list[tuple[str, object, object]]:
+def body_placements(robot, bodies=None) -> list[tuple[str, Body, Any]]:
     """(link, body, pose of the body's shape frame in the link's frame, a pinocchio.SE3) of every
     collision body of the controller (:attr:`nscli.robot.RobotModel.bodies`), or of ``bodies``.
 

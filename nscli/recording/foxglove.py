@@ -47,7 +47,7 @@ MESH_BUDGET = 16_000_000
 def official_schema(name: str) -> str:
     """The official JSON schema text of ``foxglove.<Name>`` (shipped verbatim)."""
     file = name.split(".", 1)[1] + ".json"
-    return resources.files(__package__).joinpath("foxglove_schemas", file).read_text()
+    return (resources.files(__package__) / "foxglove_schemas" / file).read_text()
 
 
 def obstacle_frame(name: str) -> str:
@@ -72,9 +72,9 @@ def link_tree(robot) -> tuple[list[str], list[int], list[int]]:
     names = [m.frames[k].name for k in fids]
     where = {n: c for c, n in enumerate(names)}
     try:
-        urdf_parent = {j.find("child").get("link"): j.find("parent").get("link")
+        urdf_parent = {child.get("link"): parent.get("link")
                        for j in ET.parse(robot.spec.urdf).getroot().iter("joint")
-                       if j.find("child") is not None and j.find("parent") is not None}
+                       if (child := j.find("child")) is not None and (parent := j.find("parent")) is not None}
     except (OSError, ET.ParseError):
         urdf_parent = {}
     parents = []
@@ -279,7 +279,7 @@ def visual_entities(robot, stamp: dict) -> list[dict]:
                     prims.setdefault("models", []).append(model)
                 continue
             if el.tag == "box":
-                shape = g.Shape("box", half=tuple(0.5 * v for v in _floats(el.get("size"), 3)))
+                shape = g.Shape("box", half=g.vec3(0.5 * v for v in _floats(el.get("size"), 3)))
             elif el.tag == "cylinder":
                 r, h = float(el.get("radius", 0)), float(el.get("length", 0))
                 shape = g.Shape("cylinder", half=(r, r, 0.5 * h))

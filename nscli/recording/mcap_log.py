@@ -155,12 +155,12 @@ def _json_clean(x: Any) -> Any:
     return x
 
 
-def channels(run: RunData) -> dict[str, tuple[str, dict, list[bytes]]]:
-    """topic -> (schema name, JSON schema, per-step messages) of the per-step channels."""
+def channels(run: RunData) -> dict[str, tuple[str, str | dict, list[bytes]]]:
+    """topic -> (schema name, JSON schema (its text or a dict), per-step messages) of the per-step channels."""
     N = len(run.t)
     ns = np.round(run.t * 1e9).astype(np.int64)
     stamp = {"sec": _Col(ns // 1_000_000_000, "integer"), "nsec": _Col(ns % 1_000_000_000, "integer")}
-    out: dict[str, tuple[str, dict, list[bytes]]] = {}
+    out: dict[str, tuple[str, str | dict, list[bytes]]] = {}
 
     js = {"timestamp": stamp, "joints": [
         {"name": j, "position": _Col(run.q[:, k]), "velocity": _Col(run.v[:, k]), "effort": _Col(run.tau[:, k])}

@@ -39,6 +39,7 @@ import colorsys
 import functools
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -341,7 +342,7 @@ def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
 def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
     """One obstacle (nscli.world.Obstacle: shape, R, position Reference) as a rerun primitive;
     physical ones (the plant collides with them) in another colour than virtual ones."""
-    shape = getattr(ob, "shape", None)
+    shape: Any = getattr(ob, "shape", None)  # a geometry.Shape where kind is one of those below
     kind = getattr(shape, "kind", "")
     phys = bool(getattr(ob, "physical", False))
     grey = PHYSICAL_COLOR if phys else VIRTUAL_COLOR
@@ -417,7 +418,7 @@ def camera(run: RunData) -> tuple[list[float], list[float]]:
 
     q = run.q[:1] if len(run.q) else np.asarray(run.scenario.q0, dtype=float)[None]
     _, pos, _ = link_poses(run.scenario.robot, q)
-    pts = [pos[0]]
+    pts: Any = [pos[0]]  # a list of (k, 3) arrays, then their stack
     for ob in obstacles_of(run.scenario):
         try:
             pts.append(np.asarray(ob.pose(0.0)[1], dtype=float)[None])
