@@ -98,11 +98,12 @@ def linear_model(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     above = np.zeros((0, n))  # Jacobians of the regular levels above (constraints lock nothing at rest)
     levels = list(getattr(sc, "levels", []) or range(len(sc.tasks)))
     for i, task in enumerate(sc.tasks):
-        if getattr(task, "K", None) is None or getattr(task, "D", None) is None:
+        gain_K, gain_D = getattr(task, "K", None), getattr(task, "D", None)
+        if gain_K is None or gain_D is None:
             continue  # a plugin task without diagonal gains: not part of the estimate
         J = np.asarray(task.evaluate(state).J, dtype=float).reshape(-1, n)
-        K = np.broadcast_to(np.asarray(task.K, dtype=float), (J.shape[0],))
-        D = np.broadcast_to(np.asarray(task.D, dtype=float), (J.shape[0],))
+        K = np.broadcast_to(np.asarray(gain_K, dtype=float), (J.shape[0],))
+        D = np.broadcast_to(np.asarray(gain_D, dtype=float), (J.shape[0],))
         higher = [j for j in range(i) if levels[j] < levels[i] and not sc.tasks[j].is_constraint]
         Jbar = np.vstack([np.asarray(sc.tasks[j].evaluate(state).J, dtype=float).reshape(-1, n) for j in higher]) \
             if higher else above

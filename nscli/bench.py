@@ -165,7 +165,7 @@ def scaling_scenario(robot: str, levels: int, duration: float) -> Scenario:
                       "target": [float(q0[k % rm.nv])]})
     if levels >= 2:
         tasks.append({"name": "posture", "kind": "joint", "stiffness": 5, "damping": 1, "target": q0.tolist()})
-    raw = {"schema": 1, "name": f"{robot}_L{levels}", "robot": {"name": robot}, "sim": {"duration": duration},
+    raw: dict[str, Any] = {"schema": 1, "name": f"{robot}_L{levels}", "robot": {"name": robot}, "sim": {"duration": duration},
            "tasks": tasks}
     # hold the TCP where it starts
     m = rm.model

@@ -64,7 +64,7 @@ class Loader(yaml.SafeLoader):
         super().__init__(stream)
         self._depth = 0
 
-    def compose_node(self, parent, index):  # type: ignore[override]
+    def compose_node(self, parent, index):
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:
@@ -77,7 +77,7 @@ class Loader(yaml.SafeLoader):
             raise _Refused(f"a list of {len(node.value)} items; at most {MAX_LIST} are read", node.start_mark.line + 1)
         return node
 
-    def construct_mapping(self, node, deep=False):  # type: ignore[override]
+    def construct_mapping(self, node, deep=False):
         if isinstance(node, yaml.MappingNode):
             seen: dict[Any, int] = {}
             for knode, _ in node.value:  # before merge keys (<<) are flattened in: an own key may override them
@@ -96,7 +96,7 @@ class Loader(yaml.SafeLoader):
                 seen.setdefault(key, line)
         return super().construct_mapping(node, deep)
 
-    def construct_yaml_int(self, node):  # type: ignore[override]
+    def construct_yaml_int(self, node):
         text = str(node.value).replace("_", "").lstrip("+-")
         if len(text) > MAX_INT_DIGITS:
             raise _Refused(f"an integer of {len(text)} digits; at most {MAX_INT_DIGITS} are read "

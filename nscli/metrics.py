@@ -133,6 +133,7 @@ def compute(res: RunResult) -> dict[str, Any]:
             L["z_max"] = _max(s.z[:, i])
             L["z_min"] = _f(np.min(s.z[:, i])) if N else None
             act = task.activation
+            assert act is not None  # a constraint's
             engaged = (s.z[:, i] - act.start) / act.width > 0.0
             L["contact_episodes"] = int(np.sum(engaged[1:] & ~engaged[:-1]) + (1 if N and engaged[0] else 0))
             L["time_in_contact_zone"] = float(np.sum(engaged) * dt)
@@ -191,8 +192,9 @@ def _events(res: RunResult, jump: np.ndarray) -> list[dict[str, Any]]:
     t = s.t
     tol = sc.metrics.settle_tol
     sch = sc.schedule
-    evs = sch.events  # type: ignore[union-attr]
-    starts = sch.start  # type: ignore[union-attr]  # actual start times (inf: never happened)
+    assert sch is not None  # called for a scenario with a schedule
+    evs = sch.events
+    starts = sch.start  # actual start times (inf: never happened)
     t_end = float(t[-1]) + dt if t.size else 0.0
     out = []
     for k, e in enumerate(evs):

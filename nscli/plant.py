@@ -152,6 +152,8 @@ class Plant:
     once per robot.
     """
 
+    cid: int | None  # the PyBullet client (None once closed)
+
     def __init__(self, robot: RobotModel, dt: float, gravity, q0: np.ndarray, geometry: bool = False,
                  obstacles: tuple = ()) -> None:
         with _quiet_fd1():

@@ -139,6 +139,7 @@ def fig_activation(runs: list[RunData]):
     labels, colors = run_labels(runs), run_colors(runs)
     for ax, lv in zip(axes, cons, strict=False):
         act = lv.activation
+        assert act is not None  # a constraint's level
         w = abs(act.width)
         zs = np.concatenate([r.z[:, lv.index] for r in runs])
         zs = zs[np.isfinite(zs)]

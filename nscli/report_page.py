@@ -361,8 +361,9 @@ def sweep_section(folder: Path, anchor: str) -> str:
     design = _read_json(folder / "sweep.json")
     parts = [f'<section id="{anchor}"><h2>sweep {esc(design.get("name") or folder.name)}</h2>']
     grid = design.get("grid") or {}
-    info = [["methods", ", ".join(design.get("methods") or [])], ["seeds", len(design.get("seeds") or [])],
-            ["runs", len(design.get("runs") or [])]] + [[f"grid {k}", fmt(v)] for k, v in grid.items()]
+    info: list[list[Any]] = [["methods", ", ".join(design.get("methods") or [])],
+                             ["seeds", len(design.get("seeds") or [])], ["runs", len(design.get("runs") or [])]]
+    info += [[f"grid {k}", fmt(v)] for k, v in grid.items()]
     parts.append(table(["", ""], info, "sweep-design", caption="design"))
     csv = folder / "table.csv"
     if csv.is_file():

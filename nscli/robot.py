@@ -302,9 +302,9 @@ class RobotModel:
         m = self.model
         self.joint_names: list[str] = list(m.names)[1:]
         self.nv = m.nv
-        for j in range(1, m.njoints):
-            if m.joints[j].nv != 1 or m.joints[j].nq not in (1, 2):
-                raise RobotError(f"{spec.name}: joint {m.names[j]!r} has {m.joints[j].nv} DOF; only 1-DOF joints "
+        for jid in range(1, m.njoints):
+            if m.joints[jid].nv != 1 or m.joints[jid].nq not in (1, 2):
+                raise RobotError(f"{spec.name}: joint {m.names[jid]!r} has {m.joints[jid].nv} DOF; only 1-DOF joints "
                                  "(revolute, prismatic, continuous) are supported (a fixed base)")
         # continuous joints: Pinocchio's configuration holds (cos, sin) of the angle; nscli's
         # q is the angle of every joint (the plant's, the tasks'): to_pin() converts
@@ -416,7 +416,9 @@ def _read_srdf(spec: RobotSpec, joints: list[str]) -> tuple[set[frozenset[str]],
     """Disabled collision pairs and the named group state (joint names may carry a robot/ prefix)."""
     import xml.etree.ElementTree as ET
 
-    root = ET.parse(spec.srdf).getroot()
+    srdf = spec.srdf
+    assert srdf is not None  # the caller reads an SRDF only where the spec has one
+    root = ET.parse(srdf).getroot()
     pairs = {frozenset((e.get("link1", ""), e.get("link2", ""))) for e in root.iter("disable_collisions")}
     posture = None
     want = spec.srdf_state
@@ -428,5 +430,5 @@ def _read_srdf(spec: RobotSpec, joints: list[str]) -> tuple[set[frozenset[str]],
             posture = np.array([values[j] for j in joints])
             break
     if want is not None and posture is None:
-        raise ScenarioError(str(spec.file), "srdf_state", f"no group_state {want!r} covering all controlled joints in {spec.srdf.name}")
+        raise ScenarioError(str(spec.file), "srdf_state", f"no group_state {want!r} covering all controlled joints in {srdf.name}")
     return pairs, posture

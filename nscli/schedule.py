@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ class Event:
     level: int | None = None  # move: new level, 0-based in the present stack
     changes: dict = field(default_factory=dict)  # set: {"target": Reference, "stiffness": arr, "damping": arr}
     #: instead of a time: (task index, "activation" | "z", "above" | "below", value)
-    when: tuple | None = None
+    when: tuple[int, str, str, float] | None = None
 
     @property
     def end(self) -> float:
@@ -60,7 +61,8 @@ class Event:
 
     def holds(self, gate: np.ndarray, z: np.ndarray) -> bool:
         """Does the trigger condition hold for the recorded activations / z of a step?"""
-        i, quantity, op, value = self.when  # type: ignore[misc]
+        assert self.when is not None  # asked of triggered events only
+        i, quantity, op, value = self.when
         x = float(gate[i] if quantity == "activation" else z[i])
         return x > value if op == "above" else x < value
 
@@ -100,7 +102,7 @@ class Schedule:
         self.continuous = continuous
         self.shape = shape
         self.tasks = tasks
-        first = {}
+        first: dict[int, str] = {}
         for e in self.events:
             for i in e.tasks:
                 first.setdefault(i, e.kind)
@@ -237,7 +239,7 @@ class Schedule:
     def _gain_tables(self):
         """Per `set` event: the (K, D, reference) before it, in event order."""
         table = {}
-        current = {}
+        current: dict[int, tuple[Any, Any, Any]] = {}  # task -> its (K, D, reference) after the last set
         for e in self.events:
             if e.kind != "set":
                 continue

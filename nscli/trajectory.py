@@ -179,15 +179,17 @@ class Reference:
         T = t1 - t0
         u = (t - t0) / T
         if self.kind == "spline":
-            c = self._coef[k]  # type: ignore[index]
+            assert self._coef is not None  # made by __post_init__ for a spline
+            c = self._coef[k]
             x = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
             xd = (c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * 5.0 * c[5])))) / T
             if self.rotation is not None:
-                c = self._steps[k]  # type: ignore[index]
+                assert self._steps is not None and self._omega is not None  # __post_init__: a rotation spline
+                c = self._steps[k]
                 cj = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
                 cjd = (c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * 5.0 * c[5])))) / T
                 r = self.rotation
-                x[r:r + 3], xd[r:r + 3] = spline_rpy(vals[0, r:r + 3], self._omega, cj, cjd)  # type: ignore[arg-type]
+                x[r:r + 3], xd[r:r + 3] = spline_rpy(vals[0, r:r + 3], self._omega, cj, cjd)
             return x, xd
         dx = vals[k + 1] - vals[k]
         if self.kind == "linear":
@@ -258,7 +260,8 @@ def parse_trajectory(rd, node, p: str, dim: int, what: str, rpy_at: int | None =
     wps = rd.get(tr, "waypoints", p)
     if not isinstance(wps, list) or len(wps) < 2:
         rd.fail(f"{p}.waypoints", "must be a list of at least two {t, value} entries")
-    times, values = [], []
+    times: list[float] = []
+    values: list[np.ndarray] = []
     for k, wp in enumerate(wps):
         wpath = f"{p}.waypoints[{k}]"
         rd.mapping(wp, wpath, {"t", "value"})

@@ -156,6 +156,7 @@ class Worker:
         self._buf = np.empty(self.size)
 
     def _drain(self) -> None:
+        assert self.proc.stderr is not None  # a PIPE (__init__)
         for line in self.proc.stderr:
             self._err.append(line.decode(errors="replace").rstrip())
 
@@ -180,6 +181,7 @@ class Worker:
 
     def close(self) -> None:
         p = self.proc
+        assert p.stdin is not None and p.stdout is not None  # PIPEs (__init__)
         if p.poll() is None:
             try:
                 proto.write_frame(p.stdin, b"")

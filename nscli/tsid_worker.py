@@ -31,6 +31,7 @@ import json
 import os
 import struct
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -129,7 +130,7 @@ class Formulation:
         self.robot = tsid.RobotWrapper(model, tsid.FIXED_BASE_SYSTEM, False)
         self.form = tsid.InverseDynamicsFormulationAccForce("nscli", self.robot, False)
         self.tasks = []  # (kind, task, TrajectorySample or None)
-        self.bounded = []  # (bound task, the joints it bounds)
+        self.bounded: list[tuple[Any, np.ndarray]] = []  # (bound task, the joints it bounds)
         for t in spec["tasks"]:
             self.tasks.append(self._add(t, spec))
         eff = spec.get("effort")

@@ -234,9 +234,9 @@ def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = ()
     except OSError as exc:
         raise OutputError(root, f"cannot write results here: {exc.strerror or exc}") from None
     finally:
-        for c in created:  # the probe leaves nothing behind
+        for made in created:  # the probe leaves nothing behind
             try:
-                c.rmdir()
+                made.rmdir()
             except OSError:
                 pass
     free = shutil.disk_usage(existing).free

@@ -90,22 +90,22 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
         cols += ["numpy", "speed-up"]
     for col in cols:
         t.add_column(col, justify="right" if col != "scenario" else "left")
-    for name, r in results.items():
-        row = [name, str(r["dof"]), str(r["levels"]), f"{r['floor_us']:.1f}", f"{r['floor_p90_us']:.1f}",
-               f"{r['floor_p99_us']:.1f}", f"{r['full_us']:.1f}", f"{r['full_p90_us']:.1f}", f"{r['full_p99_us']:.1f}",
-               f"{r['ratio']:.2f}", f"{r['realtime_factor']:.2f}"]
+    for name, res in results.items():
+        row = [name, str(res["dof"]), str(res["levels"]), f"{res['floor_us']:.1f}", f"{res['floor_p90_us']:.1f}",
+               f"{res['floor_p99_us']:.1f}", f"{res['full_us']:.1f}", f"{res['full_p90_us']:.1f}",
+               f"{res['full_p99_us']:.1f}", f"{res['ratio']:.2f}", f"{res['realtime_factor']:.2f}"]
         if reference:
-            row += [f"{r['reference_us']:.1f}", f"{r['speedup']:.1f}"]
+            row += [f"{res['reference_us']:.1f}", f"{res['speedup']:.1f}"]
         t.add_row(*row)
     con.print(t)
-    p = Table(title="per phase (us per step, medians)", title_justify="left")
-    p.add_column("scenario")
+    pt = Table(title="per phase (us per step, medians)", title_justify="left")
+    pt.add_column("scenario")
     phases = list(next(iter(results.values()))["phases_us"])
     for ph in phases:
-        p.add_column(ph, justify="right")
-    for name, r in results.items():
-        p.add_row(name, *[f"{r['phases_us'][ph]:.1f}" for ph in phases])
-    con.print(p)
+        pt.add_column(ph, justify="right")
+    for name, res in results.items():
+        pt.add_row(name, *[f"{res['phases_us'][ph]:.1f}" for ph in phases])
+    con.print(pt)
 
 
 def _sweep(scenarios: tuple[Path, ...], grid: str | None, duration: float | None, workers: int, as_json: bool) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import click
@@ -56,7 +57,7 @@ def earlier_recordings(folder: Path, rerun: str | None, mcap: str | None) -> lis
 
 
 def export_run(res, doc: dict, folder: Path, rerun: str | None, mcap: str | None, prog,
-               earlier: list[Path] = ()) -> list[str]:
+               earlier: Sequence[Path] = ()) -> list[str]:
     """Write the requested exports of one run; returns 'wrote ...' lines with their times.
     ``earlier``: recordings of an earlier run that went with the old folder (reported as removed)."""
     from ..recording.artifacts import remove_stale

@@ -54,7 +54,7 @@ def list_cmd(what: str, folder: Path) -> None:
             click.echo(f"  joints:  {', '.join(rm.joint_names)}")
             click.echo(f"  frames:  {', '.join(rm.user_frames()[:12])}")
             if rm.bodies:
-                links = {}
+                links: dict[str, list[str]] = {}
                 for b in rm.bodies:
                     links.setdefault(b.link, []).append("fitted" if getattr(b, "fitted", False) else b.shape.kind)
                 shown = ", ".join(f"{ln} ({len(v)}{', fitted to the mesh' if 'fitted' in v else ''})"

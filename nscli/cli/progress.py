@@ -8,7 +8,7 @@ import time
 from contextlib import contextmanager
 
 from rich.console import Console
-from rich.progress import BarColumn, Progress, SpinnerColumn, TaskProgressColumn, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, SpinnerColumn, TaskID, TaskProgressColumn, TextColumn, TimeElapsedColumn
 
 #: set to any value to turn the progress display off on a terminal too
 ENV_OFF = "NSCLI_NO_PROGRESS"
@@ -33,7 +33,7 @@ class RunProgress:
                                  TaskProgressColumn(), TimeElapsedColumn(), console=console,
                                  disable=not self.on, transient=True)
         self.runs = runs
-        self.overall = None
+        self.overall: TaskID | None = None
 
     def __enter__(self) -> RunProgress:
         self.progress.__enter__()

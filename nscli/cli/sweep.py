@@ -147,6 +147,7 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
         task = bar.add_task(design.name, total=p.todo, ok=0, diverged=0, failed=0)
 
     def on_result(p: sw.Progress, spec: sw.RunSpec, outcome) -> None:
+        assert task is not None  # on_start came first
         bar.update(task, completed=p.done + p.lost, ok=p.ok, diverged=p.diverged, failed=p.failed + p.lost)
 
     previous = signal.getsignal(signal.SIGTERM)

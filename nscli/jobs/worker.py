@@ -104,13 +104,14 @@ def watch_driver(pid: int, poll_s: float = 0.5) -> threading.Thread | None:
         return None
     fd = None
     with contextlib.suppress(AttributeError, OSError):
-        fd = os.pidfd_open(pid)  # type: ignore[attr-defined]  # Linux >= 5.3, Python >= 3.9
+        fd = os.pidfd_open(pid)  # Linux >= 5.3, Python >= 3.9
     if fd is None and not _alive(pid):
         _die()
 
     def wait_pidfd() -> None:
         import select
 
+        assert fd is not None  # this thread runs only with a pidfd
         select.select([fd], [], [])  # readable once the process has exited
         _die()
 

@@ -86,7 +86,7 @@ def using(value: str):
 #: numba options of every kernel. numba's cache does not see a change of these (its index
 #: is keyed on the kernel's own source file), so after editing them delete the cached
 #: code: ``find nscli/kernels -name '*.nb[ci]' -delete`` (tests/test_kernels.py pins them).
-OPTIONS = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
 
 
 def cache_is_warm() -> bool | None:

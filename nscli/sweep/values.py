@@ -65,7 +65,9 @@ def expand_range(start: float, stop: float, num: int, log: bool = False) -> list
 
 def _split_top(text: str) -> list[str]:
     """Split on commas outside brackets and quotes (``[1,2],[3,4]`` -> two items)."""
-    items, depth, quote, cur = [], 0, "", []
+    items: list[str] = []
+    cur: list[str] = []
+    depth, quote = 0, ""
     for ch in text:
         if quote:
             quote = "" if ch == quote else quote

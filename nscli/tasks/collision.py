@@ -219,6 +219,7 @@ class _DistanceConstraint(UnilateralConstraint):
         nvb = np.einsum("ij,ij->i", n[sel], vb[sel])
         for r, (wp, i) in enumerate(zip(w, sel)):
             bl: Blend | None = blends[i]
+            wits: tuple[tuple[float, np.ndarray, np.ndarray, np.ndarray], ...]  # (weight, p_a, p_b, n)
             if bl is None:
                 wits = ((1.0, pa[i], pb[i], n[i]),)
             else:  # (1 - h) the exact witness, h/2 each feature

@@ -190,7 +190,9 @@ def oMi_rows(data) -> np.ndarray | None:
                 or t.strides != (8,) or addr(R) != base + 96 * j or addr(t) != base + 96 * j + 72
                 or addr(oMi[j].rotation) != addr(R)):
             return None
-    W = np.frombuffer((ctypes.c_double * (12 * nj)).from_address(base), dtype=np.float64).reshape(nj, 12)
+    # a ctypes array has the buffer protocol, which numpy's frombuffer stub does not list
+    W = np.frombuffer((ctypes.c_double * (12 * nj)).from_address(base),  # type: ignore[call-overload]
+                      dtype=np.float64).reshape(nj, 12)
     for j in range(nj):
         if not (np.array_equal(W[j, :9], oMi[j].rotation.ravel(order="F"))
                 and np.array_equal(W[j, 9:], oMi[j].translation)):
