@@ -22,6 +22,7 @@ jobs:
         # repository: pip install -c results/constraints.txt "nscli @ <wheel, sdist or git URL>"
         # (README, "Use it in your project's CI"), and drop the Tests step if you have none
         run: python -m pip install -c results/constraints.txt -e ".[test]"
+      - run: mypy nscli  # type check ([tool.mypy] of pyproject.toml)
       - name: Tests
         run: python -m pytest -q
       - name: Regression check against results/baselines
