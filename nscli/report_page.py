@@ -24,11 +24,13 @@ machine) is listed once per distinct combination.
 
 from __future__ import annotations
 
+
 import base64
 import html
 import io
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -232,23 +234,27 @@ def _flat(doc: dict) -> dict[str, Any]:
     return f
 
 
-def compare_rows(runs: list[Run]) -> tuple[list[str], list[list[Any]]]:
-    """(header, rows) of the method comparison: metric, then per method the value (ratio to the first)."""
+def compare_rows(runs: list[Run]) -> tuple[list[str], list[list[Any]], str]:
+    """(header, rows, note) of the method comparison: metric, then per method the value (ratio
+    to the first); note: :data:`nscli.comparison.NA_NOTE` where a ratio is left out, else ''."""
     methods = [r.method for r in runs]
     flats = [_flat(r.doc) for r in runs]
     levels = (runs[0].doc.get("metrics") or {}).get("levels") or {}
     rows = []
+    na = False
     for key in comparison.keys(flats, levels):
         row: list[Any] = [comparison.label(key, levels)]
         b = flats[0].get(key)
         for k, f in enumerate(flats):
             v = f.get(key)
-            shown = esc(fmt(v))
-            if k and isinstance(v, (int, float)) and isinstance(b, (int, float)) and not isinstance(v, bool) and b:
-                shown += f' <span class="ratio">({v / b:.3g}x)</span>'
+            shown = esc(comparison.cell(key, f))
+            r = comparison.ratio(key, v, b) if k else None
+            if r is not None:
+                shown += f' <span class="ratio">({esc(r)})</span>'
+                na |= r == comparison.NA
             row.append((v, shown))
         rows.append(row)
-    return ["metric", *methods], rows
+    return ["metric", *methods], rows, comparison.NA_NOTE if na else ""
 
 
 def events_table(run: Run) -> str:
@@ -268,16 +274,25 @@ def environment(doc: dict) -> dict[str, Any]:
             "system": host.get("system"), "python": host.get("python"), "host": host.get("name")}
 
 
-def how_to_open(run: Run) -> str:
+def page_path(p: Path, base: Path | None) -> str:
+    """``p`` as the page's commands name it: relative to the page's folder ``base`` (so the
+    commands work wherever the page and its results are copied together), else as given."""
+    if base is None:
+        return str(p)
+    return os.path.relpath(Path(p).resolve(), Path(base).resolve())
+
+
+def how_to_open(run: Run, base: Path | None = None) -> str:
     items = []
+    d = page_path(run.folder, base)
     for name, how in (("recording.rrd", "rerun {p} (or nscli view {d})"), ("log.mcap", "Foxglove: open local file {p}")):
         p = run.folder / name
         if p.is_file():
-            items.append(f"<li><code>{esc(how.format(p=p, d=run.folder))}</code></li>")
+            items.append(f"<li><code>{esc(how.format(p=page_path(p, base), d=d))}</code></li>")
     if not items:
-        items.append(f"<li>no recording; build one from the time series: <code>nscli view {esc(run.folder)} --make"
+        items.append(f"<li>no recording; build one from the time series: <code>nscli view {esc(d)} --make"
                      "</code></li>")
-    return f"<li><b>{esc(run.method)}</b> ({esc(run.folder)})<ul>{''.join(items)}</ul></li>"
+    return f"<li><b>{esc(run.method)}</b> ({esc(d)})<ul>{''.join(items)}</ul></li>"
 
 
 def _comparison_figure(scenario: str, runs: list[Run], svgs: dict[str, Path]) -> str:
@@ -294,23 +309,29 @@ def _comparison_figure(scenario: str, runs: list[Run], svgs: dict[str, Path]) ->
         return f'<p class="note">no comparison figure: {esc(exc)}</p>'
 
 
-def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anchor: str) -> str:
+def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anchor: str,
+                     base: Path | None = None) -> str:
     from .registry import methods
 
     order = list(methods())
     runs = sorted(runs, key=lambda r: (order.index(r.method) if r.method in order else len(order), r.method))
-    header, rows = compare_rows(runs)
+    header, rows, note = compare_rows(runs)
     desc = ((runs[0].doc.get("resolved_scenario") or {}).get("description") or "").strip()
     parts = [f'<section id="{anchor}"><h2>scenario {esc(scenario)}</h2>']
     if desc:
         parts.append(f'<p class="desc">{esc(desc)}</p>')
     parts.append(table(header, rows, "compare", caption=f"{esc(scenario)}: methods side by side "
                                                         f"(ratio to {esc(runs[0].method)})"))
+    if note:
+        parts.append(f'<p class="note">{esc(note)}</p>')
     parts.append(_comparison_figure(scenario, runs, svgs))
     parts += [events_table(r) for r in runs]
     rrd = [p for p in {r.folder.parent / "comparison.rrd" for r in runs} if p.is_file()]
-    parts.append("<h3>recordings</h3><ul>" + "".join(how_to_open(r) for r in runs)
-                 + "".join(f"<li>all methods: <code>rerun {esc(p)}</code></li>" for p in rrd) + "</ul>")
+    where = " (paths relative to this page's folder)" if base is not None else ""
+    parts.append(f"<h3>recordings</h3><p class=\"note\">run these from a terminal{where}</p><ul>"
+                 + "".join(how_to_open(r, base) for r in runs)
+                 + "".join(f"<li>all methods: <code>rerun {esc(page_path(p, base))}</code></li>" for p in rrd)
+                 + "</ul>")
     parts.append("</section>")
     return "".join(parts)
 
@@ -442,7 +463,7 @@ document.querySelectorAll('table.sortable').forEach(function(t){
 """
 
 
-def render(src: Sources, title: str = "nscli report") -> str:
+def render(src: Sources, title: str = "nscli report", base: Path | None = None) -> str:
     import datetime as dt
 
     from . import __version__
@@ -455,7 +476,7 @@ def render(src: Sources, title: str = "nscli report") -> str:
         sections.append(check_section(p, doc, f"check-{k}"))
         nav.append((f"check-{k}", f"check {p.name}"))
     for k, (name, runs) in enumerate(by_scenario.items()):
-        sections.append(scenario_section(name, runs, src.comparison_svgs, f"scenario-{k}"))
+        sections.append(scenario_section(name, runs, src.comparison_svgs, f"scenario-{k}", base))
         nav.append((f"scenario-{k}", name))
     for k, folder in enumerate(src.sweeps):
         sections.append(sweep_section(folder, f"sweep-{k}"))
@@ -477,5 +498,5 @@ def write_report(paths: list[Path], out: Path, title: str = "nscli report") -> t
     from .results import atomic_write
 
     src = collect(paths)
-    atomic_write(out, render(src, title).encode())
+    atomic_write(out, render(src, title, base=Path(out).parent).encode())
     return out, src

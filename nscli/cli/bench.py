@@ -11,6 +11,7 @@ from rich.table import Table
 from .. import kernels
 from ..bench import bench, bench_methods
 from ..bench import scaling as run_scaling
+from ..jobs import method_override
 from ..scenario import load_scenario
 from . import report
 from .options import duration_option, resolve_scenarios, scenario_file
@@ -19,7 +20,7 @@ DEFAULT = ["planar4_sim1", "panda_table"]  # names: ./scenarios/ or shipped
 
 
 @click.command("bench")
-@click.argument("scenarios", nargs=-1, callback=resolve_scenarios, type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("scenarios", nargs=-1, callback=resolve_scenarios, type=click.Path(path_type=Path))
 @duration_option
 @click.option("--rounds", type=click.IntRange(min=1), default=3, show_default=True,
               help="Interleaved floor/full rounds per scenario.")
@@ -68,7 +69,7 @@ def bench_cmd(scenarios: tuple[Path, ...], duration: float | None, rounds: int, 
             names = [m.strip() for m in methods.split(",") if m.strip()]
             results = {}
             for p in paths:
-                variants = [load_scenario(p, {**over, "projector.method": m}) for m in names]
+                variants = [load_scenario(p, {**over, **dict([method_override(m)])}) for m in names]
                 for r in bench_methods(variants, rounds):
                     results[r.scenario] = r.as_dict(variants[0].sim.dt)
             reference = False

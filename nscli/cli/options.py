@@ -16,6 +16,9 @@ def scenario_file(arg: Path) -> Path:
     """A scenario argument as a file: a path as given, or a bare name (``panda_table``) from
     ./scenarios/ or the shipped scenarios (:func:`nscli._data.resolve_scenario`)."""
     path = _data.resolve_scenario(arg)
+    if path.is_dir():  # refused here, unopened, with what would be valid (the loader says less)
+        raise ScenarioError(str(arg), "", "is a directory, not a scenario file; give a scenario file "
+                            "(scenarios/slider_wall.yaml) or the name of one (`nscli list scenarios`)")
     if _data.is_name(arg) and not path.exists():
         mine = sorted(p.stem for p in _data.USER_SCENARIOS.glob("*.yaml")) if _data.USER_SCENARIOS.is_dir() else []
         raise ScenarioError(str(arg), "", "no such file, and no scenario of that name in ./scenarios/ or shipped "
@@ -31,9 +34,9 @@ def resolve_scenarios(ctx, param, value):
 
 
 scenario_args = click.argument("scenarios", nargs=-1, required=True, callback=resolve_scenarios,
-                               type=click.Path(dir_okay=False, path_type=Path))
+                               type=click.Path(path_type=Path))
 #: one scenario (``nscli compare``)
-scenario_arg = click.argument("scenario", callback=resolve_scenarios, type=click.Path(dir_okay=False, path_type=Path))
+scenario_arg = click.argument("scenario", callback=resolve_scenarios, type=click.Path(path_type=Path))
 out_option = click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT,
                           show_default=True, help="Root folder of the results: OUT/<scenario>/<method>/.")
 duration_option = click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
@@ -49,10 +52,15 @@ method_option = click.option("--method", default=None, callback=_one_method, met
                              help="Override projector.method (`nscli list methods`, plugins included).")
 
 
+#: what ``--methods`` runs when not given (:func:`nscli.registry.default_methods`; a test keeps them equal)
+DEFAULT_METHODS_HELP = ("continuous, discontinuous, dls, hqp, weighted: every shipped method but tsid, which runs "
+                        "only when named (it needs `nscli tsid setup`), as do plugin methods")
+
+
 def parse_methods(ctx, param, value: str | None):
-    """A comma-separated list of methods (default: the shipped ones)."""
+    """A comma-separated list of methods (default: :func:`nscli.registry.default_methods`)."""
     if value is None:
-        return registry.shipped_methods()
+        return registry.default_methods()
     methods = [m.strip() for m in value.split(",") if m.strip()]
     known = registry.methods()
     bad = [m for m in methods if m not in known]
@@ -76,8 +84,9 @@ def accuracy_warnings(loaded) -> None:
             click.echo(f"{sc.file}: {line}", err=True)
 
 
-def preflight(out: Path, loaded) -> None:
-    """Before the first simulation: run folders distinct, the output location writable with room."""
+def preflight(out: Path, loaded, files: tuple[str, ...] = ()) -> None:
+    """Before the first simulation: run folders distinct, the output location writable with room,
+    no symbolic link below it where a run folder (or one of ``files``, sub-paths of ``out``) goes."""
     from ..errors import NscliError
     from ..results import estimated_bytes
     from ..writing import check_output
@@ -91,4 +100,12 @@ def preflight(out: Path, loaded) -> None:
                              "of them another `name`")
         seen[key] = sc.file
     check_output(out, sum(estimated_bytes(sc) for sc in loaded),
-                 tuple(f"{sc.name}/{sc.method}" for sc in loaded))
+                 tuple(f"{sc.name}/{sc.method}" for sc in loaded), files=files)
+
+
+def named_files(**values: str | None) -> dict[str, str | None]:
+    """``--rerun FILE`` / ``--mcap FILE`` as the files to write (:func:`nscli.writing.named_file`:
+    checked, a link followed); None and "" (no FILE: the default beside metrics.json) unchanged."""
+    from ..writing import named_file
+
+    return {k: str(named_file(Path(v), f"--{k}")) if v else v for k, v in values.items()}

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import click
 
+from .options import DEFAULT_METHODS_HELP
+
 #: ``nscli.sweep.DEFAULT_OUT`` (not imported here: it pulls in pandas; tests/test_sweep.py checks they agree)
 DEFAULT_OUT = Path("results") / "sweeps"
 
@@ -48,7 +50,7 @@ def _check_methods(methods: list[str] | None) -> None:
 
 @click.command("sweep")
 @click.argument("inputs", nargs=-1, required=True, metavar="SCENARIO... | SWEEP_FILE",
-                type=click.Path(dir_okay=False, path_type=Path))
+                type=click.Path(path_type=Path))
 @click.option("--grid", "grids", multiple=True, metavar="KEY=V1,V2,...",
               help="Swept key path (set_key syntax: tasks.wall.activation.n_max) and its values, YAML scalars or "
                    "lists, or a range start:stop:num[:log]. Repeat for a cartesian product.")
@@ -56,7 +58,7 @@ def _check_methods(methods: list[str] | None) -> None:
 @click.option("--vary", "vary", multiple=True, metavar="KEY=uniform:LO:HI|gaussian:STD",
               help="Seeded random offset of a numeric key (or of each value of a list), one draw per seed.")
 @click.option("--methods", callback=_methods, default=None,
-              help="Comma-separated methods. [default: the sweep file's, else all]")
+              help=f"Comma-separated methods. [default: the sweep file's, else {DEFAULT_METHODS_HELP}]")
 @click.option("--seeds", type=click.IntRange(min=1), default=None, help="Seeds 0..N-1 of the variations.")
 @click.option("--seed", "base_seed", type=click.IntRange(min=0), default=None, help="Base seed of the variations.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -158,7 +160,10 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     root = sw.sweep_root(out, design)
     from ..writing import check_output
 
-    check_output(root)  # writable, not below a file: before anything runs
+    mine = root.name  # OUT/<sweep>/: writable, not below a file, no link below --out: before anything runs
+    check_output(out, children=(mine, f"{mine}/runs") + ((f"{mine}/figures",) if not no_figures else ()),
+                 files=tuple(f"{mine}/{f}" for f in ("sweep.json", "table.parquet", "table.csv")),
+                 owned=(f"{mine}/runs",) + ((f"{mine}/figures",) if not no_figures else ()))
     try:
         signal.signal(signal.SIGTERM, on_term)
         with bar:
