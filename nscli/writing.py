@@ -311,7 +311,7 @@ def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = ()
         why = "is a file, not a folder" if existing == root else f"lies below {existing}, which is a file, not a folder"
         raise OutputError(root, f"{why}; choose another {what}")
     check_links(root, (*children, *files), owned, what)
-    for c in (*children, *owned, *(Path(f).parent for f in files)):  # no folder's path runs into a file
+    for c in (*children, *owned, *(str(Path(f).parent) for f in files)):  # no folder's path runs into a file
         p = root
         for part in Path(c).parts:
             p = p / part

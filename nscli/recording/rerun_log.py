@@ -44,11 +44,14 @@ import colorsys
 import functools
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .data import RunData, body_placements, constraint_bodies, flatten, obstacles_of
+
+if TYPE_CHECKING:
+    from rerun.chunk import Chunk, LazyChunkStream
 
 TIMELINE = "sim_time"
 METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
@@ -273,7 +276,7 @@ def _urdf_tree(urdf, prefix: str, frame_prefix: str):
                                    static_transform_entity_path=f"/{prefix}/tf_static")
 
 
-def _geometry(runs: list[RunData]) -> tuple[object, dict[str, str], str]:
+def _geometry(runs: list[RunData]) -> tuple[LazyChunkStream | list[Chunk], dict[str, str], str]:
     """The URDF geometry (visual meshes and collision shapes) as chunks, once: under /m/<robot> for a
     single run, under /robot_model/<robot> for a comparison; frames "m0/<link>" of the first method.
     Returns (chunks, {entity path: link frame it is drawn in} (a comparison's; {} for a single
@@ -532,7 +535,7 @@ def blueprint(runs: list[RunData], frames: dict[str, str], robot: str):
 
     def view3d(m: str):
         contents = ["$origin/**", f"- /{m}/summary"]
-        overrides = None
+        overrides: dict[Any, Any] | None = None  # entity path -> rr.CoordinateFrame
         if shared:  # the one copy of the geometry, drawn in this method's frames
             contents.append(f"{robot}/**")
             overrides = {e: rr.CoordinateFrame(f) for e, f in frame_overrides(frames, first.method, m).items()}
