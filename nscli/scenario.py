@@ -208,7 +208,7 @@ def load_dict(raw: Any, file: str, base: Path | None = None, kernels: str | None
         rd.fail("sim.duration", f"must be at least one step (dt = {dt})")
     sim = SimSpec(
         dt, duration,
-        tuple(rd.vector(snode, "gravity", "sim", 3, [0.0, 0.0, -9.81]).tolist()),  # type: ignore[arg-type]
+        tuple(rd.vector(snode, "gravity", "sim", 3, [0.0, 0.0, -9.81]).tolist()),
         rd.number(snode, "max_joint_velocity", "sim", 100.0, positive=True),
         rd.boolean(snode, "torque_limits", "sim", True),
     )

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -60,7 +60,7 @@ class Event:
     level: int | None = None  # move: new level, 0-based in the present stack
     changes: dict = field(default_factory=dict)  # set: {"target": Reference, "stiffness": arr, "damping": arr}
     #: instead of a time: (task index, "activation" | "z", "above" | "below", value)
-    when: tuple | None = None
+    when: tuple[int, str, str, float] | None = None
 
     @property
     def end(self) -> float:
@@ -69,7 +69,8 @@ class Event:
 
     def holds(self, gate: np.ndarray, z: np.ndarray) -> bool:
         """Does the trigger condition hold for the recorded activations / z of a step?"""
-        i, quantity, op, value = self.when  # type: ignore[misc]
+        assert self.when is not None  # asked of triggered events only
+        i, quantity, op, value = self.when
         x = float(gate[i] if quantity == "activation" else z[i])
         return x > value if op == "above" else x < value
 
@@ -109,7 +110,7 @@ class Schedule:
         self.continuous = continuous
         self.shape = shape
         self.tasks = tasks
-        first = {}
+        first: dict[int, str] = {}
         for e in self.events:
             for i in e.tasks:
                 first.setdefault(i, e.kind)
@@ -246,7 +247,7 @@ class Schedule:
     def _gain_tables(self):
         """Per `set` event: the (K, D, reference) before it, in event order."""
         table = {}
-        current = {}
+        current: dict[int, tuple[Any, Any, Any]] = {}  # task -> its (K, D, reference) after the last set
         for e in self.events:
             if e.kind != "set":
                 continue
@@ -329,7 +330,9 @@ def read_schedule(rd: Reader, items: object, tasks: list[Task], blends: bool, sh
                 rd.fail(p, f"{name!r} is not a task of this scenario; {did_you_mean(str(name), names)}")
             return names.index(name)
 
-        level, changes = None, {}
+        level: int | None = None
+        changes: dict[str, Any] = {}
+        idx: tuple[int, ...]
         if kind in ("activate", "deactivate"):
             idx = (task_index(val, f"{path}.{kind}"),)
         elif kind == "swap":

@@ -44,10 +44,14 @@ import colorsys
 import functools
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .data import RunData, body_placements, constraint_bodies, flatten, obstacles_of
+
+if TYPE_CHECKING:
+    from rerun.chunk import Chunk, LazyChunkStream
 
 TIMELINE = "sim_time"
 METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
@@ -270,7 +274,7 @@ def _urdf_tree(urdf, prefix: str, frame_prefix: str):
                                    static_transform_entity_path=f"/{prefix}/tf_static")
 
 
-def _geometry(runs: list[RunData]) -> tuple[object, dict[str, str], str]:
+def _geometry(runs: list[RunData]) -> tuple[LazyChunkStream | list[Chunk], dict[str, str], str]:
     """The URDF geometry (visual meshes and collision shapes) as chunks, once: under /m/<robot> for a
     single run, under /robot_model/<robot> for a comparison; frames "m0/<link>" of the first method.
     Returns (chunks, {entity path: link frame it is drawn in} (a comparison's; {} for a single
@@ -385,7 +389,7 @@ def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
 def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
     """One obstacle (nscli.world.Obstacle: shape, R, position Reference) as a rerun primitive;
     physical ones (the plant collides with them) in another colour than virtual ones."""
-    shape = getattr(ob, "shape", None)
+    shape: Any = getattr(ob, "shape", None)  # a geometry.Shape where kind is one of those below
     kind = getattr(shape, "kind", "")
     phys = bool(getattr(ob, "physical", False))
     grey = PHYSICAL_COLOR if phys else VIRTUAL_COLOR
@@ -461,7 +465,7 @@ def camera(run: RunData) -> tuple[list[float], list[float]]:
 
     q = run.q[:1] if len(run.q) else np.asarray(run.scenario.q0, dtype=float)[None]
     _, pos, _ = link_poses(run.scenario.robot, q)
-    pts = [pos[0]]
+    pts: Any = [pos[0]]  # a list of (k, 3) arrays, then their stack
     for ob in obstacles_of(run.scenario):
         try:
             pts.append(np.asarray(ob.pose(0.0)[1], dtype=float)[None])
@@ -529,7 +533,7 @@ def blueprint(runs: list[RunData], frames: dict[str, str], robot: str):
 
     def view3d(m: str):
         contents = ["$origin/**", f"- /{m}/summary"]
-        overrides = None
+        overrides: dict[Any, Any] | None = None  # entity path -> rr.CoordinateFrame
         if shared:  # the one copy of the geometry, drawn in this method's frames
             contents.append(f"{robot}/**")
             overrides = {e: rr.CoordinateFrame(f) for e, f in frame_overrides(frames, first.method, m).items()}

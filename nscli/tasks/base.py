@@ -34,7 +34,7 @@ mode); the numpy code beside each compiled call is the definition.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -46,6 +46,7 @@ from ..state import State
 
 if TYPE_CHECKING:
     from ..robot import RobotModel
+    from ..trajectory import Reference
     from ..world import Obstacle
 
 #: keys every task node may have besides those of its kind
@@ -133,7 +134,7 @@ class Task(ABC):
         return self.activation is not None
 
     @classmethod
-    def from_node(cls, node: dict, ctx: Context) -> Task:
+    def from_node(cls, node: dict[str, Any], ctx: Context) -> Task:
         """Build the task from its scenario node (keys already checked against COMMON_KEYS | keys).
 
         Every kind of a scenario defines it; a task built only in code (a test's fake) need not.
@@ -185,10 +186,21 @@ class Task(ABC):
         return (self.jacobian(sp) - self.jacobian(sm)) @ state.v / (2.0 * h)
 
 
+@runtime_checkable
+class JacobianRate(Protocol):
+    """A kind that gives dJ/dt along q' (optional, for regular tasks): tau_mu (2013 eq. (22))
+    then takes its configurations q +- h q' to first order, without kinematics there; if a
+    regular task of the stack has none, the runner differences J at q +- h q'."""
+
+    def jacobian_rate(self, state: State) -> np.ndarray:
+        """dJ/dt (dim, n) at ``state``, along its q' (the reference held at t)."""
+        ...
+
+
 class Compliance(Task):
     """A regular task with a quadratic potential: F = -K x~ - D (x' - x'_d)."""
 
-    def __init__(self, name: str, dim: int, K: np.ndarray, D: np.ndarray, reference, *,
+    def __init__(self, name: str, dim: int, K: np.ndarray, D: np.ndarray, reference: Reference, *,
                  kernels: str = "compiled") -> None:
         super().__init__(name, dim, kernels=kernels)
         self.K = np.asarray(K, dtype=float)  # (m,) diagonal stiffness
@@ -214,6 +226,7 @@ class UnilateralConstraint(Task):
 
     #: direction of the activation when the node gives one end and a slope (None: required)
     default_direction: ClassVar[str | None] = None
+    activation: Activation  # a constraint always has one (set by __init__)
 
     def __init__(self, name: str, activation: Activation, K: float, D: float, *, kernels: str = "compiled") -> None:
         super().__init__(name, 1, kernels=kernels)
@@ -231,7 +244,7 @@ class UnilateralConstraint(Task):
         return TaskEval(J, np.zeros(1), np.zeros(1), 0.0, z, zdot=zdot)
 
     @classmethod
-    def spring(cls, node: dict, ctx: Context) -> tuple[Activation, float, float]:
+    def spring(cls, node: dict[str, Any], ctx: Context) -> tuple[Activation, float, float]:
         """(activation, K, D) of a constraint node: ``activation``, scalar ``stiffness`` and ``damping``."""
         rd, path = ctx.rd, ctx.path
         K = rd.number(node, "stiffness", path, nonneg=True)
@@ -239,7 +252,7 @@ class UnilateralConstraint(Task):
         return cls.parse_activation(node, ctx), K, D
 
     @classmethod
-    def parse_activation(cls, node: dict, ctx: Context) -> Activation:
+    def parse_activation(cls, node: dict[str, Any], ctx: Context) -> Activation:
         """The ``activation`` node: {start, full}, or one end with n_max or the 2012 eq. (20) budget."""
         rd, path = ctx.rd, ctx.path
         p = f"{path}.activation"
