@@ -109,7 +109,7 @@ def tree_transforms(robot, q: np.ndarray) -> tuple[list[str], list[str], np.ndar
     pos = np.zeros((N, L, 3))
     rot = np.zeros((N, L, 3, 3))
     for k in range(N):
-        pin.framesForwardKinematics(m, data, q[k])
+        pin.framesForwardKinematics(m, data, robot.to_pin(q[k]))  # continuous joints: (cos, sin)
         for c, fid in enumerate(fids):
             M = data.oMf[fid]
             pos[k, c] = M.translation
