@@ -347,12 +347,18 @@ def test_hull_penetration_signed_distance():
 
 
 def test_mcap_draws_a_scaled_convex_body_scaled():
-    """The MCAP scene draws a `geometry: convex` body's mesh with the URDF's mesh scale."""
-    from nscli.recording.foxglove import shape_primitives
+    """The MCAP scene draws a `geometry: convex` body as the hull of its mesh with the URDF's
+    mesh scale: the triangles' bounding box is the OBJ file's vertices' (read here) times the scale."""
+    import pinocchio as pin
 
-    at = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
-    (model,) = shape_primitives(g.Shape("mesh", mesh=str(MESH), scale=(1.5, 0.5, 2.0)), at, {})["models"]
-    assert model["scale"] == {"x": 1.5, "y": 0.5, "z": 2.0}
+    from nscli.recording.foxglove import body_primitives
+
+    scale = np.array([1.5, 0.5, 2.0])
+    (tri,) = body_primitives(g.Shape("mesh", mesh=str(MESH), scale=tuple(scale)), pin.SE3.Identity(), {})["triangles"]
+    P = np.array([[p[a] for a in "xyz"] for p in tri["points"]])
+    V = np.array([[float(x) for x in line.split()[1:4]] for line in MESH.read_text().splitlines()
+                  if line.startswith("v ")]) * scale
+    np.testing.assert_allclose([P.min(axis=0), P.max(axis=0)], [V.min(axis=0), V.max(axis=0)], atol=1e-6)
 
 
 def test_convex_with_a_missing_mesh_file(tmp_path):

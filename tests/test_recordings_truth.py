@@ -42,6 +42,38 @@ def read_mcap(path: Path):
     return schemas, msgs, meta
 
 
+def validate_mcap(schemas, msgs) -> int:
+    """Every message valid against its channel's schema; the foxglove.* schemas are the official
+    ones verbatim, the nscli.* ones list every key of every object as required. Returns the count."""
+    import jsonschema
+
+    checked = 0
+    for topic, schema in schemas.items():
+        if schema.name.startswith("foxglove."):
+            ref = json.loads((OFFICIAL / (schema.name.split(".")[1] + ".json")).read_text())
+            assert json.loads(schema.data) == ref, topic  # the embedded schema is the official one
+        else:
+            ref = json.loads(schema.data)
+            if schema.name.startswith("nscli."):
+                assert_all_required(ref, topic)
+        validator = jsonschema.Draft7Validator(ref)
+        for _, m in msgs[topic]:
+            errors = list(validator.iter_errors(m))
+            assert not errors, (topic, errors[0].message, list(errors[0].path))
+            checked += 1
+    return checked
+
+
+def assert_all_required(schema: dict, where: str) -> None:
+    """Every object of a JSON schema requires each of its properties."""
+    if schema.get("type") == "object" and "properties" in schema:
+        assert sorted(schema.get("required", [])) == sorted(schema["properties"]), where
+        for k, sub in schema["properties"].items():
+            assert_all_required(sub, f"{where}.{k}")
+    if isinstance(schema.get("items"), dict):
+        assert_all_required(schema["items"], f"{where}[]")
+
+
 def moving_table(tmp_path: Path, duration: float = 0.3) -> Path:
     """panda_table with the table moving 0.1 m along y over the run (a moving obstacle)."""
     raw = yaml.safe_load((SCEN / "panda_table.yaml").read_text())
@@ -67,24 +99,11 @@ def panda(tmp_path_factory):
 
 
 def test_every_mcap_message_is_valid_against_the_official_schemas(panda):
-    import jsonschema
-
     d, ts, doc = panda
     schemas, msgs, meta = read_mcap(d / "log.mcap")
     official = {s.name: s for s in schemas.values() if s.name.startswith("foxglove.")}
     assert set(official) == {"foxglove.JointStates", "foxglove.FrameTransforms", "foxglove.SceneUpdate"}
-    checked = 0
-    for topic, schema in schemas.items():
-        if schema.name.startswith("foxglove."):
-            ref = json.loads((OFFICIAL / (schema.name.split(".")[1] + ".json")).read_text())
-            assert json.loads(schema.data) == ref, topic  # the embedded schema is the official one
-        else:
-            ref = json.loads(schema.data)
-        validator = jsonschema.Draft7Validator(ref)
-        for _, m in msgs[topic]:
-            errors = list(validator.iter_errors(m))
-            assert not errors, (topic, errors[0].message, list(errors[0].path))
-            checked += 1
+    checked = validate_mcap(schemas, msgs)
     assert checked == sum(len(v) for v in msgs.values()) > 5 * len(ts)
     # log time = simulation time, and the file says so
     t_ns = np.round(ts["t"].to_numpy() * NS).astype(np.int64)

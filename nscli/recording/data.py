@@ -234,6 +234,23 @@ def body_placements(robot, bodies=None) -> list[tuple[str, object, object]]:
     return out
 
 
+def recorded_bodies(sc) -> list[tuple[str, object, object]]:
+    """What both recordings draw of the robot's collision geometry: :func:`body_placements` of
+    the :func:`constraint_bodies` (none without distance constraints)."""
+    return body_placements(sc.robot, constraint_bodies(sc))
+
+
+def hull_in_link(shape, rel) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (k, 3) in the link's frame and triangles (m, 3, vertex indices) of a mesh
+    body's convex hull, the one its distances use (coal's, :func:`nscli.geometry.mesh_hull`),
+    placed by ``rel`` (the body's pose in the link's frame, from :func:`body_placements`)."""
+    from ..geometry import load_mesh_hull
+
+    V, T = load_mesh_hull(shape.mesh, getattr(shape, "scale", (1.0, 1.0, 1.0)))
+    R, p = np.asarray(rel.rotation, dtype=float), np.asarray(rel.translation, dtype=float)
+    return V @ R.T + p, np.asarray(T, dtype=np.int64)
+
+
 def rebuild_scenario(doc: dict, where: Path | None = None):
     """The :class:`~nscli.scenario.Scenario` of a metrics.json (``resolved_scenario``)."""
     from ..scenario import load_dict

@@ -10,8 +10,11 @@ the foxglove-sdk repository, MIT licence):
   (moving ones move);
 - the robot model as ``foxglove.SceneEntity`` per link, locked to the link's frame: its
   URDF visual meshes embedded (``ModelPrimitive.data``, so no package server is needed),
-  and the collision bodies the controller uses (spheres; capsules as a cylinder and two
-  spheres) as separate ``collision/<link>`` entities;
+  and the collision bodies the distance constraints use, the same as the rerun recording
+  draws (:func:`nscli.recording.data.recorded_bodies`: spheres, capsules as a cylinder and
+  two spheres, boxes; under ``geometry: convex`` the URDF's cylinders as
+  ``CylinderPrimitive`` and its meshes as the triangles of coal's convex hull,
+  ``TriangleListPrimitive``) as separate ``collision/<link>`` entities;
 - the obstacles, each locked to its own frame;
 - the nearest-point segment of every distance constraint per step, coloured by its
   activation (green 0 -> red 1, as in the rerun recording).
@@ -27,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import body_placements, obstacles_of, quaternions
+from .data import hull_in_link, obstacles_of, quaternions, recorded_bodies
 
 WORLD_FRAME = "world"
 OFFICIAL = ("foxglove.FrameTransforms", "foxglove.JointStates", "foxglove.SceneUpdate")
@@ -198,6 +201,17 @@ def shape_primitives(shape, at: dict, color: dict) -> dict:
     return {}
 
 
+def body_primitives(shape, rel, color: dict) -> dict:
+    """Scene primitives of a robot body posed by ``rel`` (pinocchio.SE3) in its link's frame: a
+    mesh as the triangles of the convex hull its distances use (vertices in the link's frame,
+    :func:`~nscli.recording.data.hull_in_link`), any other shape by :func:`shape_primitives`."""
+    if getattr(shape, "kind", "") == "mesh" and getattr(shape, "mesh", None):
+        V, T = hull_in_link(shape, rel)
+        return {"triangles": [{"pose": pose(), "points": [_vec(v) for v in V.tolist()], "color": color,
+                               "colors": [], "indices": T.reshape(-1).tolist()}]}
+    return shape_primitives(shape, _se3_pose(rel), color)
+
+
 def _rot_z_to(z: np.ndarray) -> np.ndarray:
     """A rotation matrix whose third column is the unit vector z."""
     a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -293,13 +307,14 @@ def visual_entities(robot, stamp: dict) -> list[dict]:
     return out
 
 
-def robot_entities(robot, stamp: dict) -> list[dict]:
-    """Visual geometry (one entity per link) and collision bodies (``collision/<link>``), link-locked."""
-    out = visual_entities(robot, stamp)
+def robot_entities(sc, stamp: dict) -> list[dict]:
+    """Visual geometry (one entity per link) and the collision bodies of the scenario's distance
+    constraints (``collision/<link>``), link-locked."""
+    out = visual_entities(sc.robot, stamp)
     coll: dict[str, dict] = {}
-    for link, body, rel in body_placements(robot):
-        for key, items in shape_primitives(body.shape, _se3_pose(rel), COLLISION_COLOR).items():
-            coll.setdefault(body.link, {}).setdefault(key, []).extend(items)
+    for link, body, rel in recorded_bodies(sc):
+        for key, items in body_primitives(body.shape, rel, COLLISION_COLOR).items():
+            coll.setdefault(link, {}).setdefault(key, []).extend(items)
     out += [entity(link, f"collision/{link}", stamp, **prims) for link, prims in coll.items()]
     return out
 

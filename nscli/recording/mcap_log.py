@@ -11,9 +11,11 @@ topic                    schema                        messages
                                                        (world -> root), and world ->
                                                        ``obstacle/<name>`` (moving ones move)
 ``/scene``               ``foxglove.SceneUpdate``      at t = 0: the links' URDF meshes
-                                                       (embedded), the collision bodies
-                                                       (``collision/<link>``) and the obstacles,
-                                                       each locked to its frame
+                                                       (embedded), the collision bodies the
+                                                       distance constraints use
+                                                       (``collision/<link>``; convex hulls as
+                                                       triangle lists) and the obstacles, each
+                                                       locked to its frame
 ``/scene/nearest``       ``foxglove.SceneUpdate``      per step (distance constraints): the
                                                        nearest-point segments, coloured by a
 ``/robot_description``   ``std_msgs/String``           at t = 0: the URDF text
@@ -284,7 +286,7 @@ def write_mcap(run: RunData, path: Path) -> Path:
                           data=json.dumps({"data": fg.urdf_text(run.scenario.robot)}).encode())
             channel("/scene", "foxglove.SceneUpdate", fg.official_schema("foxglove.SceneUpdate"))
             zero = {"sec": 0, "nsec": 0}
-            scene = fg.robot_entities(run.scenario.robot, zero) + fg.obstacle_entities(run.scenario, zero)
+            scene = fg.robot_entities(run.scenario, zero) + fg.obstacle_entities(run.scenario, zero)
             w.add_message(channel_id=cids["/scene"], log_time=0, publish_time=0, sequence=0,
                           data=fg.scene_update(scene))
             once = {

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import RunData, body_placements, constraint_bodies, flatten, obstacles_of
+from .data import RunData, flatten, hull_in_link, obstacles_of, recorded_bodies
 
 TIMELINE = "sim_time"
 METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
@@ -161,8 +161,8 @@ class _Writer:
         (those of a ``geometry: convex`` constraint as its hulls and URDF primitives)."""
         rr, rec, m = self.rr, self.rec, self.m
         sc = self.run.scenario
-        for link, body, rel in body_placements(sc.robot, constraint_bodies(sc)):
-            arch = _shape_archetype(rr, body.shape, np.asarray(rel.rotation), np.asarray(rel.translation), BODY_COLOR)
+        for link, body, rel in recorded_bodies(sc):
+            arch = _shape_archetype(rr, body.shape, rel, BODY_COLOR)
             if arch is None:
                 continue
             path = f"/{m}/collision_bodies/{_part(link)}/{_part(body.name)}"
@@ -353,11 +353,12 @@ def _rot_quat(R: np.ndarray) -> list[float]:
     return [float(x) for x in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
 
 
-def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
+def _shape_archetype(rr, shape, rel, color: list[int]):
     """A robot body's shape (capsule, sphere = capsule with p0 == p1, box, cylinder along its z,
-    mesh as the convex hull the distances use) posed by (R, p) in its link's frame; None for
-    a kind without a drawing."""
+    mesh as the convex hull the distances use, :func:`~nscli.recording.data.hull_in_link`) posed
+    by ``rel`` (pinocchio.SE3) in its link's frame; None for a kind without a drawing."""
     kind = getattr(shape, "kind", "")
+    R, p = np.asarray(rel.rotation, dtype=float), np.asarray(rel.translation, dtype=float)
     if kind == "capsule":
         a0 = R @ np.asarray(shape.p0, dtype=float) + p
         a1 = R @ np.asarray(shape.p1, dtype=float) + p
@@ -375,11 +376,7 @@ def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
         return rr.Cylinders3D(lengths=[2.0 * hz], radii=[r], centers=[p], quaternions=[_rot_quat(R)],
                               colors=[color], fill_mode="solid")
     if kind == "mesh" and getattr(shape, "mesh", None):
-        from ..geometry import mesh_convex
-
-        hull = mesh_convex(shape.mesh, tuple(getattr(shape, "scale", (1.0, 1.0, 1.0))))
-        V = np.asarray(hull.points(), dtype=float) @ R.T + p
-        tri = [[int(t[i]) for i in range(3)] for t in (hull.polygons(k) for k in range(hull.num_polygons))]
+        V, tri = hull_in_link(shape, rel)
         return rr.Mesh3D(vertex_positions=V, triangle_indices=tri, vertex_colors=[color] * len(V))
     return None
 
