@@ -1,13 +1,15 @@
-"""The MCAP log draws the bodies the constraints use.
+"""The MCAP log draws the bodies the constraints use and carries the plant's contacts.
 
 Read back with mcap's own reader and checked against the official foxglove schemas
 (tests/test_recordings_truth.py). Where a body is drawn is checked against Pinocchio's own
 placement of the URDF collision object (buildModelsFromUrdf, updateGeometryPlacements) and a
-convex hull coal computes here from Pinocchio's geometry, not against nscli's body code.
+convex hull coal computes here from Pinocchio's geometry, not against nscli's body code; the
+contact channel against the run's timeseries.parquet.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -15,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from test_recordings_truth import SCEN, invoke, read_mcap, validate_mcap
+from test_recordings_truth import NS, SCEN, invoke, read_mcap, validate_mcap
 
 ROOT = SCEN.parent
 
@@ -183,6 +185,61 @@ def test_mcap_panda_wall_convex_hulls(tmp_path):
         (go, rel), = [(g, m) for g, m in placed[link] if g.meshPath]
         (tri,) = coll[f"collision/{link}"]["triangles"]
         assert _check_hull(tri, go, rel) > 50
+
+
+@pytest.fixture(scope="module")
+def contact(tmp_path_factory):
+    """panda_table_physical with the avoidance on the wrist only and a fast descent: the fingers
+    hit the physical table at t ~ 0.74 s; a virtual sphere beside it."""
+    tmp = tmp_path_factory.mktemp("contact")
+    raw = yaml.safe_load((SCEN / "panda_table_physical.yaml").read_text())
+    raw["tasks"][0]["links"] = ["panda_link7"]
+    raw["tasks"][1]["trajectory"]["waypoints"][1]["t"] = 0.8
+    raw["world"].append({"name": "ghost", "kind": "sphere", "radius": 0.05, "position": [0.6, 0.3, 0.5]})
+    f = tmp / "contact.yaml"
+    f.write_text(yaml.safe_dump(raw, sort_keys=False))
+    r = invoke("run", f, "--out", tmp, "--duration", 0.85, "--mcap")
+    assert r.exit_code == 0, r.output
+    d = tmp / raw["name"] / "continuous"
+    return d, pd.read_parquet(d / "timeseries.parquet")
+
+
+def test_mcap_contact_channel_is_the_time_series(contact):
+    d, ts = contact
+    schemas, msgs, _ = read_mcap(d / "log.mcap")
+    assert validate_mcap(schemas, msgs) == sum(len(v) for v in msgs.values())
+    assert schemas["/contact"].name == "nscli.Contact"
+    table = json.loads(schemas["/contact"].data)["properties"]["obstacles"]["properties"]["table"]["properties"]
+    assert "[N]" in table["force"]["description"] and "[m]" in table["penetration"]["description"]
+    got = msgs["/contact"]
+    assert len(got) == len(ts)
+    np.testing.assert_array_equal([lt for lt, _ in got], np.round(ts["t"].to_numpy() * NS).astype(np.int64))
+    assert all(set(m["obstacles"]) == {"table"} for _, m in got)  # the virtual ghost measures nothing
+    force = np.array([m["obstacles"]["table"]["force"] for _, m in got])
+    depth = np.array([m["obstacles"]["table"]["penetration"] for _, m in got])
+    want_f, want_d = ts["contact_force.table"].to_numpy(), ts["contact_penetration.table"].to_numpy()
+    assert (want_f > 0).sum() > 20 and want_d.max() > 0  # the fingers are on the table
+    np.testing.assert_allclose(force, want_f, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(depth, want_d, rtol=1e-9, atol=0)
+    np.testing.assert_allclose([m["t"] for _, m in got], ts["t"].to_numpy(), rtol=1e-9, atol=0)
+    # the same channel from the run folder (RunData.from_dir: what a rebuilt log reads)
+    from nscli.recording import RunData
+    from nscli.recording.mcap_log import channels
+
+    again = channels(RunData.from_dir(d))["/contact"][2]
+    assert [m for _, m in got] == [json.loads(x) for x in again]
+
+
+def test_mcap_scene_marks_physical_obstacles(contact):
+    d, _ = contact
+    _, msgs, _ = read_mcap(d / "log.mcap")
+    (_, scene), = msgs["/scene"]
+    ents = {e["id"]: e for e in scene["entities"]}
+    table, ghost = ents["obstacle/table"], ents["obstacle/ghost"]
+    assert table["metadata"] == [{"key": "physical", "value": "true"}]
+    assert ghost["metadata"] == [{"key": "physical", "value": "false"}]
+    c_table, c_ghost = table["cubes"][0]["color"], ghost["spheres"][0]["color"]
+    assert c_table != c_ghost and c_table["a"] > c_ghost["a"]  # opaque against translucent, as in rerun
 
 
 def test_mcap_tf_of_a_robot_with_continuous_joints(arm4c):

@@ -105,6 +105,7 @@ def test_every_mcap_message_is_valid_against_the_official_schemas(panda):
     assert set(official) == {"foxglove.JointStates", "foxglove.FrameTransforms", "foxglove.SceneUpdate"}
     checked = validate_mcap(schemas, msgs)
     assert checked == sum(len(v) for v in msgs.values()) > 5 * len(ts)
+    assert "/contact" not in msgs  # no physical obstacle: no contact channel
     # log time = simulation time, and the file says so
     t_ns = np.round(ts["t"].to_numpy() * NS).astype(np.int64)
     np.testing.assert_array_equal([lt for lt, _ in msgs["/tf"]], t_ns)

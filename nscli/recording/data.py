@@ -74,6 +74,7 @@ class RunData:
     distance: np.ndarray | None = None  # (N, r) true minimum distance of distance constraints (nan otherwise)
     saturated: np.ndarray | None = None  # (N,) the applied torque was clipped at an effort limit
     contact_force: dict[str, np.ndarray] | None = None  # physical obstacle -> (N,) summed normal force [N]
+    contact_penetration: dict[str, np.ndarray] | None = None  # physical obstacle -> (N,) deepest penetration [m]
     doc: dict | None = None  # metrics.json when known
     wall_s: float | None = None
 
@@ -129,6 +130,7 @@ class RunData:
             gate=s.gate, act_min=s.act_min, z=s.z, leak_acc=s.leak_acc, leak_force=s.leak_force,
             step_us=s.step_ns / 1e3, points=getattr(s, "points", None), distance=getattr(s, "distance", None),
             saturated=getattr(s, "saturated", None), contact_force=_contacts(sc, getattr(s, "contact_force", None)),
+            contact_penetration=_contacts(sc, getattr(s, "contact_depth", None)),
             doc=doc, wall_s=res.wall_s,
         )
 
@@ -184,14 +186,21 @@ class RunData:
             step_us=df["step_time_us"].to_numpy(dtype=float) if "step_time_us" in df else np.zeros(N),
             points=points, distance=cols("distance.{}", tasks, np.nan),
             saturated=df["saturated"].to_numpy(dtype=bool) if "saturated" in df else None,
-            contact_force={ob.name: df[f"contact_force.{ob.name}"].to_numpy(dtype=float) for ob in obstacles_of(sc)
-                           if getattr(ob, "physical", False) and f"contact_force.{ob.name}" in df} or None,
+            contact_force=_contact_columns(df, sc, "contact_force"),
+            contact_penetration=_contact_columns(df, sc, "contact_penetration"),
             doc=doc,
         )
 
 
+def _contact_columns(df, sc, prefix: str) -> dict[str, np.ndarray] | None:
+    """Physical obstacle -> its ``<prefix>.<name>`` column of timeseries.parquet (None without any)."""
+    return {ob.name: df[f"{prefix}.{ob.name}"].to_numpy(dtype=float) for ob in obstacles_of(sc)
+            if getattr(ob, "physical", False) and f"{prefix}.{ob.name}" in df} or None
+
+
 def _contacts(sc, force) -> dict[str, np.ndarray] | None:
-    """Physical obstacle -> its column of Series.contact_force (None without physical obstacles)."""
+    """Physical obstacle -> its column of Series.contact_force or .contact_depth (None without
+    physical obstacles)."""
     from ..world import physical
 
     phys = physical(list(getattr(sc, "world", None) or []))

@@ -15,7 +15,8 @@ the foxglove-sdk repository, MIT licence):
   two spheres, boxes; under ``geometry: convex`` the URDF's cylinders as
   ``CylinderPrimitive`` and its meshes as the triangles of coal's convex hull,
   ``TriangleListPrimitive``) as separate ``collision/<link>`` entities;
-- the obstacles, each locked to its own frame;
+- the obstacles, each locked to its own frame, physical ones (the plant collides with
+  them) in another colour and with the metadata ``physical: true``;
 - the nearest-point segment of every distance constraint per step, coloured by its
   activation (green 0 -> red 1, as in the rerun recording).
 """
@@ -320,9 +321,16 @@ def robot_entities(sc, stamp: dict) -> list[dict]:
 
 
 def obstacle_entities(sc, stamp: dict) -> list[dict]:
-    return [entity(obstacle_frame(ob.name), f"obstacle/{ob.name}", stamp,
-                   **shape_primitives(ob.shape, pose(), PHYSICAL_COLOR if getattr(ob, "physical", False)
-                                      else OBSTACLE_COLOR)) for ob in obstacles_of(sc)]
+    """One entity per obstacle, locked to its frame; ``physical`` (the plant collides with it)
+    in its colour and its metadata, as the rerun recording has it."""
+    out = []
+    for ob in obstacles_of(sc):
+        phys = bool(getattr(ob, "physical", False))
+        e = entity(obstacle_frame(ob.name), f"obstacle/{ob.name}", stamp,
+                   **shape_primitives(ob.shape, pose(), PHYSICAL_COLOR if phys else OBSTACLE_COLOR))
+        e["metadata"] = [{"key": "physical", "value": "true" if phys else "false"}]
+        out.append(e)
+    return out
 
 
 def scene_update(entities: list[dict]) -> bytes:

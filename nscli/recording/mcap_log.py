@@ -14,8 +14,9 @@ topic                    schema                        messages
                                                        (embedded), the collision bodies the
                                                        distance constraints use
                                                        (``collision/<link>``; convex hulls as
-                                                       triangle lists) and the obstacles, each
-                                                       locked to its frame
+                                                       triangle lists) and the obstacles
+                                                       (metadata ``physical``), each locked to
+                                                       its frame
 ``/scene/nearest``       ``foxglove.SceneUpdate``      per step (distance constraints): the
                                                        nearest-point segments, coloured by a
 ``/robot_description``   ``std_msgs/String``           at t = 0: the URDF text
@@ -27,6 +28,9 @@ topic                    schema                        messages
                                                        activation_min
 ``/activations``         ``nscli.Activations``         per step, per constraint: a, N_des, z
                                                        (distance and nearest points)
+``/contact``             ``nscli.Contact``             per step (physical obstacles), per
+                                                       obstacle: the plant's contact force [N]
+                                                       and penetration [m]
 ``/metrics``             ``nscli.Metrics``             once, at the last step
 ``/scenario``            ``nscli.Scenario``            once, at t = 0: the resolved scenario
 =======================  ============================  ========================================
@@ -124,7 +128,7 @@ def messages(node: Any, N: int) -> list[bytes]:
 
 def _schema_of(node: Any) -> dict:
     if isinstance(node, _Col):
-        return {"type": "integer"} if node.kind == "integer" else NUMBER
+        return {"type": "integer"} if node.kind == "integer" else dict(NUMBER)  # a copy: descriptions go on it
     if isinstance(node, dict):
         return {"type": "object", "properties": {str(k): _schema_of(v) for k, v in node.items()},
                 "required": [str(k) for k in node]}
@@ -237,7 +241,25 @@ def channels(run: RunData) -> dict[str, tuple[str, dict, list[bytes]]]:
             cons[lv.name] = c
         act = {"t": _Col(run.t), "constraints": cons}
         out["/activations"] = ("nscli.Activations", _titled("nscli.Activations", act), messages(act, N))
+
+    if run.contact_force:  # physical obstacles: what the plant measured (timeseries contact_force.*, contact_penetration.*)
+        depth = run.contact_penetration or {}
+        con = {"t": _Col(run.t), "obstacles": {
+            name: {"force": _Col(f), "penetration": _Col(depth.get(name, np.full(N, np.nan)))}
+            for name, f in run.contact_force.items()}}
+        schema = _titled("nscli.Contact", con)
+        for name in run.contact_force:
+            node = schema["properties"]["obstacles"]["properties"][name]
+            node["description"] = f"the plant's contacts between the robot and the physical obstacle {name}"
+            node["properties"]["force"]["description"] = CONTACT_FORCE
+            node["properties"]["penetration"]["description"] = CONTACT_PENETRATION
+        schema["properties"]["t"]["description"] = "simulation time [s]"
+        out["/contact"] = ("nscli.Contact", schema, messages(con, N))
     return out
+
+
+CONTACT_FORCE = "sum of the normal forces the contact solver applied during the step [N]"
+CONTACT_PENETRATION = "deepest penetration of the contact points after the step, max(0, -distance) [m]"
 
 
 def _titled(title: str, node: Any) -> dict:
