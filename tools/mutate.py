@@ -50,6 +50,7 @@ SELECTIONS: dict[str, list[str]] = {
     "determinism": ["tests/test_determinism.py", "tests/test_cli.py::test_deterministic_bitwise"],
     "peers": ["tests/test_peer_methods.py"],
     "trajectory": ["tests/test_trajectory.py"],
+    "mcap": ["tests/test_mcap_bodies_contact.py", "tests/test_convex_bodies.py::test_mcap_draws_a_scaled_convex_body_scaled"],
 }
 
 
@@ -68,6 +69,9 @@ C = "nscli/compensation.py"
 R = "nscli/runner.py"
 MT = "nscli/metrics.py"
 S = "nscli/schedule.py"
+RD = "nscli/recording/data.py"
+FG = "nscli/recording/foxglove.py"
+ML = "nscli/recording/mcap_log.py"
 
 MUTANTS: list[Mutant] = [
     # tau_mu, 2013 eq. (22): the table and the kernel's terms
@@ -184,6 +188,25 @@ MUTANTS: list[Mutant] = [
     Mutant("D1", R, "tau = sum_levels(out.tau, state.g, gcomp)",
            "tau = sum_levels(out.tau, state.g, gcomp) * (1.0 + 1e-7 * (hash('nscli') % 1000) / 1000.0)",
            "determinism", "torque scaled by 1 + 1e-7 x (a per-process hash)"),
+    # MCAP: the constraint's bodies, the contact channel
+    Mutant("MC1", RD, "return V @ R.T + p, np.asarray(T, dtype=np.int64)", "return V @ R + p, np.asarray(T, dtype=np.int64)",
+           "mcap", "hull vertices rotated by R^T instead of R"),
+    Mutant("MC2", RD, 'V, T = load_mesh_hull(shape.mesh, getattr(shape, "scale", (1.0, 1.0, 1.0)))',
+           "V, T = load_mesh_hull(shape.mesh)", "mcap", "the URDF mesh scale dropped from the hull"),
+    Mutant("MC3", RD, "return body_placements(sc.robot, constraint_bodies(sc))", "return body_placements(sc.robot)",
+           "mcap", "the robot's own bodies drawn instead of the constraint's"),
+    Mutant("MC4", FG, "r, h = float(shape.half[0]), 2.0 * float(shape.half[2])",
+           "r, h = float(shape.half[0]), float(shape.half[2])", "mcap", "cylinder drawn half as long"),
+    Mutant("MC5", FG, "pin.framesForwardKinematics(m, data, robot.to_pin(q[k]))",
+           "pin.framesForwardKinematics(m, data, q[k])", "mcap", "/tf without Pinocchio's configuration (continuous joints)"),
+    Mutant("MC6", ML, 'name: {"force": _Col(f), "penetration": _Col(depth.get(name, np.full(N, np.nan)))}',
+           'name: {"force": _Col(depth.get(name, np.full(N, np.nan))), "penetration": _Col(f)}', "mcap",
+           "/contact: force and penetration swapped"),
+    Mutant("MC7", RD, 'contact_penetration=_contact_columns(df, sc, "contact_penetration"),',
+           'contact_penetration=_contact_columns(df, sc, "contact_force"),', "mcap",
+           "run folder: penetration read from the force column"),
+    Mutant("MC8", FG, '        e["metadata"] = [{"key": "physical", "value": "true" if phys else "false"}]\n', "",
+           "mcap", "physical obstacles not marked in the scene"),
 ]
 
 
