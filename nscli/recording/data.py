@@ -77,6 +77,7 @@ class RunData:
     distance: np.ndarray | None = None  # (N, r) true minimum distance of distance constraints (nan otherwise)
     saturated: np.ndarray | None = None  # (N,) the applied torque was clipped at an effort limit
     contact_force: dict[str, np.ndarray] | None = None  # physical obstacle -> (N,) summed normal force [N]
+    contact_penetration: dict[str, np.ndarray] | None = None  # physical obstacle -> (N,) deepest penetration [m]
     doc: dict | None = None  # metrics.json when known
     wall_s: float | None = None
 
@@ -132,6 +133,7 @@ class RunData:
             gate=s.gate, act_min=s.act_min, z=s.z, leak_acc=s.leak_acc, leak_force=s.leak_force,
             step_us=s.step_ns / 1e3, points=getattr(s, "points", None), distance=getattr(s, "distance", None),
             saturated=getattr(s, "saturated", None), contact_force=_contacts(sc, getattr(s, "contact_force", None)),
+            contact_penetration=_contacts(sc, getattr(s, "contact_depth", None)),
             doc=doc, wall_s=res.wall_s,
         )
 
@@ -187,14 +189,21 @@ class RunData:
             step_us=df["step_time_us"].to_numpy(dtype=float) if "step_time_us" in df else np.zeros(N),
             points=points, distance=cols("distance.{}", tasks, np.nan),
             saturated=df["saturated"].to_numpy(dtype=bool) if "saturated" in df else None,
-            contact_force={ob.name: df[f"contact_force.{ob.name}"].to_numpy(dtype=float) for ob in obstacles_of(sc)
-                           if getattr(ob, "physical", False) and f"contact_force.{ob.name}" in df} or None,
+            contact_force=_contact_columns(df, sc, "contact_force"),
+            contact_penetration=_contact_columns(df, sc, "contact_penetration"),
             doc=doc,
         )
 
 
+def _contact_columns(df, sc, prefix: str) -> dict[str, np.ndarray] | None:
+    """Physical obstacle -> its ``<prefix>.<name>`` column of timeseries.parquet (None without any)."""
+    return {ob.name: df[f"{prefix}.{ob.name}"].to_numpy(dtype=float) for ob in obstacles_of(sc)
+            if getattr(ob, "physical", False) and f"{prefix}.{ob.name}" in df} or None
+
+
 def _contacts(sc, force) -> dict[str, np.ndarray] | None:
-    """Physical obstacle -> its column of Series.contact_force (None without physical obstacles)."""
+    """Physical obstacle -> its column of Series.contact_force or .contact_depth (None without
+    physical obstacles)."""
     from ..world import physical
 
     phys = physical(list(getattr(sc, "world", None) or []))
@@ -235,6 +244,23 @@ def body_placements(robot, bodies=None) -> list[tuple[str, Body, Any]]:
             else pin.SE3(body.R, body.t)
         out.append((body.link, body, rel))
     return out
+
+
+def recorded_bodies(sc) -> list[tuple[str, object, object]]:
+    """What both recordings draw of the robot's collision geometry: :func:`body_placements` of
+    the :func:`constraint_bodies` (none without distance constraints)."""
+    return body_placements(sc.robot, constraint_bodies(sc))
+
+
+def hull_in_link(shape, rel) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (k, 3) in the link's frame and triangles (m, 3, vertex indices) of a mesh
+    body's convex hull, the one its distances use (coal's, :func:`nscli.geometry.mesh_hull`),
+    placed by ``rel`` (the body's pose in the link's frame, from :func:`body_placements`)."""
+    from ..geometry import load_mesh_hull
+
+    V, T = load_mesh_hull(shape.mesh, getattr(shape, "scale", (1.0, 1.0, 1.0)))
+    R, p = np.asarray(rel.rotation, dtype=float), np.asarray(rel.translation, dtype=float)
+    return V @ R.T + p, np.asarray(T, dtype=np.int64)
 
 
 def rebuild_scenario(doc: dict, where: Path | None = None):
