@@ -246,7 +246,7 @@ def body_placements(robot, bodies=None) -> list[tuple[str, Body, Any]]:
     return out
 
 
-def recorded_bodies(sc) -> list[tuple[str, object, object]]:
+def recorded_bodies(sc: Any) -> list[tuple[str, Body, Any]]:
     """What both recordings draw of the robot's collision geometry: :func:`body_placements` of
     the :func:`constraint_bodies` (none without distance constraints)."""
     return body_placements(sc.robot, constraint_bodies(sc))
