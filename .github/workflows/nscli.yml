@@ -24,6 +24,7 @@ jobs:
         # (README, "Use it in your project's CI"), and drop the Tests step if you have none;
         # the example plugin is this repository's (its tests run), not needed in yours
         run: python -m pip install -c results/constraints.txt -e ".[test]" -e examples/plugins/nscli-example
+      - run: mypy nscli  # type check ([tool.mypy] of pyproject.toml)
       - name: TSID environment (optional, only for the tsid method; its tests skip without it)
         run: |
           nscli tsid setup --dir .venv-tsid

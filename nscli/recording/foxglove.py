@@ -10,9 +10,13 @@ the foxglove-sdk repository, MIT licence):
   (moving ones move);
 - the robot model as ``foxglove.SceneEntity`` per link, locked to the link's frame: its
   URDF visual meshes embedded (``ModelPrimitive.data``, so no package server is needed),
-  and the collision bodies the controller uses (spheres; capsules as a cylinder and two
-  spheres) as separate ``collision/<link>`` entities;
-- the obstacles, each locked to its own frame;
+  and the collision bodies the distance constraints use, the same as the rerun recording
+  draws (:func:`nscli.recording.data.recorded_bodies`: spheres, capsules as a cylinder and
+  two spheres, boxes; under ``geometry: convex`` the URDF's cylinders as
+  ``CylinderPrimitive`` and its meshes as the triangles of coal's convex hull,
+  ``TriangleListPrimitive``) as separate ``collision/<link>`` entities;
+- the obstacles, each locked to its own frame, physical ones (the plant collides with
+  them) in another colour and with the metadata ``physical: true``;
 - the nearest-point segment of every distance constraint per step, coloured by its
   activation (green 0 -> red 1, as in the rerun recording).
 """
@@ -27,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .data import body_placements, obstacles_of, quaternions
+from .data import hull_in_link, obstacles_of, quaternions, recorded_bodies
 
 WORLD_FRAME = "world"
 OFFICIAL = ("foxglove.FrameTransforms", "foxglove.JointStates", "foxglove.SceneUpdate")
@@ -47,7 +51,7 @@ MESH_BUDGET = 16_000_000
 def official_schema(name: str) -> str:
     """The official JSON schema text of ``foxglove.<Name>`` (shipped verbatim)."""
     file = name.split(".", 1)[1] + ".json"
-    return resources.files(__package__).joinpath("foxglove_schemas", file).read_text()
+    return (resources.files(__package__) / "foxglove_schemas" / file).read_text()
 
 
 def obstacle_frame(name: str) -> str:
@@ -72,9 +76,9 @@ def link_tree(robot) -> tuple[list[str], list[int], list[int]]:
     names = [m.frames[k].name for k in fids]
     where = {n: c for c, n in enumerate(names)}
     try:
-        urdf_parent = {j.find("child").get("link"): j.find("parent").get("link")
+        urdf_parent = {child.get("link"): parent.get("link")
                        for j in ET.parse(robot.spec.urdf).getroot().iter("joint")
-                       if j.find("child") is not None and j.find("parent") is not None}
+                       if (child := j.find("child")) is not None and (parent := j.find("parent")) is not None}
     except (OSError, ET.ParseError):
         urdf_parent = {}
     parents = []
@@ -109,7 +113,7 @@ def tree_transforms(robot, q: np.ndarray) -> tuple[list[str], list[str], np.ndar
     pos = np.zeros((N, L, 3))
     rot = np.zeros((N, L, 3, 3))
     for k in range(N):
-        pin.framesForwardKinematics(m, data, q[k])
+        pin.framesForwardKinematics(m, data, robot.to_pin(q[k]))  # continuous joints: (cos, sin)
         for c, fid in enumerate(fids):
             M = data.oMf[fid]
             pos[k, c] = M.translation
@@ -198,6 +202,17 @@ def shape_primitives(shape, at: dict, color: dict) -> dict:
     return {}
 
 
+def body_primitives(shape, rel, color: dict) -> dict:
+    """Scene primitives of a robot body posed by ``rel`` (pinocchio.SE3) in its link's frame: a
+    mesh as the triangles of the convex hull its distances use (vertices in the link's frame,
+    :func:`~nscli.recording.data.hull_in_link`), any other shape by :func:`shape_primitives`."""
+    if getattr(shape, "kind", "") == "mesh" and getattr(shape, "mesh", None):
+        V, T = hull_in_link(shape, rel)
+        return {"triangles": [{"pose": pose(), "points": [_vec(v) for v in V.tolist()], "color": color,
+                               "colors": [], "indices": T.reshape(-1).tolist()}]}
+    return shape_primitives(shape, _se3_pose(rel), color)
+
+
 def _rot_z_to(z: np.ndarray) -> np.ndarray:
     """A rotation matrix whose third column is the unit vector z."""
     a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -279,7 +294,7 @@ def visual_entities(robot, stamp: dict) -> list[dict]:
                     prims.setdefault("models", []).append(model)
                 continue
             if el.tag == "box":
-                shape = g.Shape("box", half=tuple(0.5 * v for v in _floats(el.get("size"), 3)))
+                shape = g.Shape("box", half=g.vec3(0.5 * v for v in _floats(el.get("size"), 3)))
             elif el.tag == "cylinder":
                 r, h = float(el.get("radius", 0)), float(el.get("length", 0))
                 shape = g.Shape("cylinder", half=(r, r, 0.5 * h))
@@ -293,21 +308,29 @@ def visual_entities(robot, stamp: dict) -> list[dict]:
     return out
 
 
-def robot_entities(robot, stamp: dict) -> list[dict]:
-    """Visual geometry (one entity per link) and collision bodies (``collision/<link>``), link-locked."""
-    out = visual_entities(robot, stamp)
+def robot_entities(sc, stamp: dict) -> list[dict]:
+    """Visual geometry (one entity per link) and the collision bodies of the scenario's distance
+    constraints (``collision/<link>``), link-locked."""
+    out = visual_entities(sc.robot, stamp)
     coll: dict[str, dict] = {}
-    for link, body, rel in body_placements(robot):
-        for key, items in shape_primitives(body.shape, _se3_pose(rel), COLLISION_COLOR).items():
-            coll.setdefault(body.link, {}).setdefault(key, []).extend(items)
+    for link, body, rel in recorded_bodies(sc):
+        for key, items in body_primitives(body.shape, rel, COLLISION_COLOR).items():
+            coll.setdefault(link, {}).setdefault(key, []).extend(items)
     out += [entity(link, f"collision/{link}", stamp, **prims) for link, prims in coll.items()]
     return out
 
 
 def obstacle_entities(sc, stamp: dict) -> list[dict]:
-    return [entity(obstacle_frame(ob.name), f"obstacle/{ob.name}", stamp,
-                   **shape_primitives(ob.shape, pose(), PHYSICAL_COLOR if getattr(ob, "physical", False)
-                                      else OBSTACLE_COLOR)) for ob in obstacles_of(sc)]
+    """One entity per obstacle, locked to its frame; ``physical`` (the plant collides with it)
+    in its colour and its metadata, as the rerun recording has it."""
+    out = []
+    for ob in obstacles_of(sc):
+        phys = bool(getattr(ob, "physical", False))
+        e = entity(obstacle_frame(ob.name), f"obstacle/{ob.name}", stamp,
+                   **shape_primitives(ob.shape, pose(), PHYSICAL_COLOR if phys else OBSTACLE_COLOR))
+        e["metadata"] = [{"key": "physical", "value": "true" if phys else "false"}]
+        out.append(e)
+    return out
 
 
 def scene_update(entities: list[dict]) -> bytes:

@@ -44,10 +44,14 @@ import colorsys
 import functools
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .data import RunData, body_placements, constraint_bodies, flatten, obstacles_of
+from .data import RunData, flatten, hull_in_link, obstacles_of, recorded_bodies
+
+if TYPE_CHECKING:
+    from rerun.chunk import Chunk, LazyChunkStream
 
 TIMELINE = "sim_time"
 METHOD_HUES = {"continuous": 0.60, "discontinuous": 0.02, "dls": 0.33}
@@ -161,8 +165,8 @@ class _Writer:
         (those of a ``geometry: convex`` constraint as its hulls and URDF primitives)."""
         rr, rec, m = self.rr, self.rec, self.m
         sc = self.run.scenario
-        for link, body, rel in body_placements(sc.robot, constraint_bodies(sc)):
-            arch = _shape_archetype(rr, body.shape, np.asarray(rel.rotation), np.asarray(rel.translation), BODY_COLOR)
+        for link, body, rel in recorded_bodies(sc):
+            arch = _shape_archetype(rr, body.shape, rel, BODY_COLOR)
             if arch is None:
                 continue
             path = f"/{m}/collision_bodies/{_part(link)}/{_part(body.name)}"
@@ -184,27 +188,25 @@ class _Writer:
         self._targets()
 
     def _targets(self) -> None:
-        """Reference points of Cartesian position/pose tasks (missing axes: the frame's own position)."""
-        rr, run = self.rr, self.run
-        tasks = [(i, t) for i, t in enumerate(run.scenario.tasks) if getattr(t, "kind", "") in
-                 ("cartesian_position", "cartesian_pose") and len(getattr(t, "lin", ())) > 0]
-        if not tasks:
-            return
+        """Target markers of the tasks that have one (:meth:`Task.target_point`, e.g. the
+        reference point of Cartesian position/pose tasks), one every TARGET_PERIOD."""
         import pinocchio as pin
 
-        model = run.scenario.robot.model
+        rr, run, sc = self.rr, self.run, self.run.scenario
+        model = sc.robot.model
         data = model.createData()
+        pin.framesForwardKinematics(model, data, sc.robot.to_pin(sc.q0))  # which tasks have one: ask at q0, t = 0
+        tasks = [(i, t) for i, t in enumerate(sc.tasks) if t.target_point(data, 0.0) is not None]
+        if not tasks:
+            return
         dt = float(run.t[1] - run.t[0]) if len(run.t) > 1 else 1.0
         ks = np.arange(0, len(run.t), max(1, int(round(TARGET_PERIOD / dt))))  # a marker needs no 1 kHz
         N = len(ks)
         pos = {i: np.zeros((N, 3)) for i, _ in tasks}
         for row, k in enumerate(ks.tolist()):
-            pin.framesForwardKinematics(model, data, run.scenario.robot.to_pin(run.q[k]))
+            pin.framesForwardKinematics(model, data, sc.robot.to_pin(run.q[k]))
             for i, t in tasks:
-                p = data.oMf[t.frame_id].translation.copy()
-                ref = t.reference(float(run.t[k]))[0]
-                p[t.lin] = ref[: len(t.lin)]
-                pos[i][row] = p
+                pos[i][row] = t.target_point(data, float(run.t[k]))
         times = [rr.TimeColumn(TIMELINE, duration=run.t[ks])]
         for i, t in tasks:
             color = _palette(len(run.levels), self.index, self.m)[i]
@@ -272,7 +274,7 @@ def _urdf_tree(urdf, prefix: str, frame_prefix: str):
                                    static_transform_entity_path=f"/{prefix}/tf_static")
 
 
-def _geometry(runs: list[RunData]) -> tuple[object, dict[str, str], str]:
+def _geometry(runs: list[RunData]) -> tuple[LazyChunkStream | list[Chunk], dict[str, str], str]:
     """The URDF geometry (visual meshes and collision shapes) as chunks, once: under /m/<robot> for a
     single run, under /robot_model/<robot> for a comparison; frames "m0/<link>" of the first method.
     Returns (chunks, {entity path: link frame it is drawn in} (a comparison's; {} for a single
@@ -353,11 +355,12 @@ def _rot_quat(R: np.ndarray) -> list[float]:
     return [float(x) for x in pin.Quaternion(np.asarray(R, dtype=float)).coeffs()]
 
 
-def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
+def _shape_archetype(rr, shape, rel, color: list[int]):
     """A robot body's shape (capsule, sphere = capsule with p0 == p1, box, cylinder along its z,
-    mesh as the convex hull the distances use) posed by (R, p) in its link's frame; None for
-    a kind without a drawing."""
+    mesh as the convex hull the distances use, :func:`~nscli.recording.data.hull_in_link`) posed
+    by ``rel`` (pinocchio.SE3) in its link's frame; None for a kind without a drawing."""
     kind = getattr(shape, "kind", "")
+    R, p = np.asarray(rel.rotation, dtype=float), np.asarray(rel.translation, dtype=float)
     if kind == "capsule":
         a0 = R @ np.asarray(shape.p0, dtype=float) + p
         a1 = R @ np.asarray(shape.p1, dtype=float) + p
@@ -375,11 +378,7 @@ def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
         return rr.Cylinders3D(lengths=[2.0 * hz], radii=[r], centers=[p], quaternions=[_rot_quat(R)],
                               colors=[color], fill_mode="solid")
     if kind == "mesh" and getattr(shape, "mesh", None):
-        from ..geometry import mesh_convex
-
-        hull = mesh_convex(shape.mesh, tuple(getattr(shape, "scale", (1.0, 1.0, 1.0))))
-        V = np.asarray(hull.points(), dtype=float) @ R.T + p
-        tri = [[int(t[i]) for i in range(3)] for t in (hull.polygons(k) for k in range(hull.num_polygons))]
+        V, tri = hull_in_link(shape, rel)
         return rr.Mesh3D(vertex_positions=V, triangle_indices=tri, vertex_colors=[color] * len(V))
     return None
 
@@ -387,7 +386,7 @@ def _shape_archetype(rr, shape, R: np.ndarray, p: np.ndarray, color: list[int]):
 def _log_obstacle(rr, rec, path: str, ob, t: np.ndarray, times) -> None:
     """One obstacle (nscli.world.Obstacle: shape, R, position Reference) as a rerun primitive;
     physical ones (the plant collides with them) in another colour than virtual ones."""
-    shape = getattr(ob, "shape", None)
+    shape: Any = getattr(ob, "shape", None)  # a geometry.Shape where kind is one of those below
     kind = getattr(shape, "kind", "")
     phys = bool(getattr(ob, "physical", False))
     grey = PHYSICAL_COLOR if phys else VIRTUAL_COLOR
@@ -463,7 +462,7 @@ def camera(run: RunData) -> tuple[list[float], list[float]]:
 
     q = run.q[:1] if len(run.q) else np.asarray(run.scenario.q0, dtype=float)[None]
     _, pos, _ = link_poses(run.scenario.robot, q)
-    pts = [pos[0]]
+    pts: Any = [pos[0]]  # a list of (k, 3) arrays, then their stack
     for ob in obstacles_of(run.scenario):
         try:
             pts.append(np.asarray(ob.pose(0.0)[1], dtype=float)[None])
@@ -531,7 +530,7 @@ def blueprint(runs: list[RunData], frames: dict[str, str], robot: str):
 
     def view3d(m: str):
         contents = ["$origin/**", f"- /{m}/summary"]
-        overrides = None
+        overrides: dict[Any, Any] | None = None  # entity path -> rr.CoordinateFrame
         if shared:  # the one copy of the geometry, drawn in this method's frames
             contents.append(f"{robot}/**")
             overrides = {e: rr.CoordinateFrame(f) for e, f in frame_overrides(frames, first.method, m).items()}

@@ -14,8 +14,9 @@ locked for the lower levels (fully at ``full`` for the continuous method).
 **A kind's whole story is its class** (one module per kind, found by
 :mod:`nscli.registry`): its ``kind`` name and ``description`` (``nscli list tasks``), its
 scenario ``keys`` and :meth:`Task.from_node` (parsing and validation with key-path
-errors), its units, whether it ``reports_distance``, :meth:`Task.evaluate` and
-:meth:`Task.jacobian`.
+errors), :meth:`Task.validate_in_scenario` (checks against the rest of the scenario, e.g.
+the initial posture), its units, whether it ``reports_distance``, :meth:`Task.evaluate`,
+:meth:`Task.jacobian` and :meth:`Task.target_point` (the recording's target marker).
 
 **Model and data** (the Pinocchio pattern ``model.createData()``): a task object holds
 only its parameters, fixed once it is built. Whatever an evaluation needs to keep between
@@ -33,7 +34,7 @@ mode); the numpy code beside each compiled call is the definition.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -45,6 +46,7 @@ from ..state import State
 
 if TYPE_CHECKING:
     from ..robot import RobotModel
+    from ..trajectory import Reference
     from ..world import Obstacle
 
 #: keys every task node may have besides those of its kind
@@ -90,6 +92,17 @@ class Context(NamedTuple):
     kernels: str  # kernel mode of the scenario
 
 
+class ScenarioContext(NamedTuple):
+    """What a kind's :meth:`Task.validate_in_scenario` may read: the scenario once every task is built."""
+
+    rd: Reader  # raises ScenarioError with the file and the key path
+    path: str  # key path of the task's node, e.g. "tasks[2]"
+    robot: RobotModel
+    q0: np.ndarray  # initial posture (the scenario's robot.q0), one value per controlled joint
+    world: list[Obstacle]
+    tasks: dict[str, Task]  # every task of the scenario, by name
+
+
 class Task(ABC):
     """A task kind of the stack. Parameters are validated by :meth:`from_node`."""
 
@@ -121,12 +134,24 @@ class Task(ABC):
         return self.activation is not None
 
     @classmethod
-    def from_node(cls, node: dict, ctx: Context) -> Task:
+    def from_node(cls, node: dict[str, Any], ctx: Context) -> Task:
         """Build the task from its scenario node (keys already checked against COMMON_KEYS | keys).
 
         Every kind of a scenario defines it; a task built only in code (a test's fake) need not.
         """
         raise NotImplementedError(f"{cls.__name__} cannot be built from a scenario node")
+
+    def validate_in_scenario(self, ctx: ScenarioContext) -> None:
+        """Checks of this task against the rest of the scenario (the initial posture, the other
+        tasks), made by the loader for every task once all are built; refuse with ``ctx.rd.fail``
+        and a key path under ``ctx.path``. Default: none."""
+
+    def target_point(self, data: Any, t: float) -> np.ndarray | None:
+        """World position [m] of this task's target at time ``t``, drawn as a marker by the rerun
+        recording; ``data``: a Pinocchio Data of the robot's model after
+        ``framesForwardKinematics`` at the step's q. None (the default): the task has no marker;
+        a task answers None at every step or at none."""
+        return None
 
     def units(self, robot: RobotModel) -> tuple[str, str]:
         """(unit of x or z, unit of F) of this task on ``robot`` (default: the class's)."""
@@ -161,10 +186,21 @@ class Task(ABC):
         return (self.jacobian(sp) - self.jacobian(sm)) @ state.v / (2.0 * h)
 
 
+@runtime_checkable
+class JacobianRate(Protocol):
+    """A kind that gives dJ/dt along q' (optional, for regular tasks): tau_mu (2013 eq. (22))
+    then takes its configurations q +- h q' to first order, without kinematics there; if a
+    regular task of the stack has none, the runner differences J at q +- h q'."""
+
+    def jacobian_rate(self, state: State) -> np.ndarray:
+        """dJ/dt (dim, n) at ``state``, along its q' (the reference held at t)."""
+        ...
+
+
 class Compliance(Task):
     """A regular task with a quadratic potential: F = -K x~ - D (x' - x'_d)."""
 
-    def __init__(self, name: str, dim: int, K: np.ndarray, D: np.ndarray, reference, *,
+    def __init__(self, name: str, dim: int, K: np.ndarray, D: np.ndarray, reference: Reference, *,
                  kernels: str = "compiled") -> None:
         super().__init__(name, dim, kernels=kernels)
         self.K = np.asarray(K, dtype=float)  # (m,) diagonal stiffness
@@ -190,6 +226,7 @@ class UnilateralConstraint(Task):
 
     #: direction of the activation when the node gives one end and a slope (None: required)
     default_direction: ClassVar[str | None] = None
+    activation: Activation  # a constraint always has one (set by __init__)
 
     def __init__(self, name: str, activation: Activation, K: float, D: float, *, kernels: str = "compiled") -> None:
         super().__init__(name, 1, kernels=kernels)
@@ -207,7 +244,7 @@ class UnilateralConstraint(Task):
         return TaskEval(J, np.zeros(1), np.zeros(1), 0.0, z, zdot=zdot)
 
     @classmethod
-    def spring(cls, node: dict, ctx: Context) -> tuple[Activation, float, float]:
+    def spring(cls, node: dict[str, Any], ctx: Context) -> tuple[Activation, float, float]:
         """(activation, K, D) of a constraint node: ``activation``, scalar ``stiffness`` and ``damping``."""
         rd, path = ctx.rd, ctx.path
         K = rd.number(node, "stiffness", path, nonneg=True)
@@ -215,7 +252,7 @@ class UnilateralConstraint(Task):
         return cls.parse_activation(node, ctx), K, D
 
     @classmethod
-    def parse_activation(cls, node: dict, ctx: Context) -> Activation:
+    def parse_activation(cls, node: dict[str, Any], ctx: Context) -> Activation:
         """The ``activation`` node: {start, full}, or one end with n_max or the 2012 eq. (20) budget."""
         rd, path = ctx.rd, ctx.path
         p = f"{path}.activation"
