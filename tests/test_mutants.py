@@ -39,5 +39,5 @@ def test_docs_table_lists_every_mutant():
     import re
 
     text = (ROOT / "docs" / "mutation.md").read_text()
-    rows = re.findall(r"^\| ([A-Z]\d+) \| `([^`]+)` \|", text, flags=re.M)
+    rows = re.findall(r"^\| ([A-Z]+\d+) \| `([^`]+)` \|", text, flags=re.M)
     assert sorted(rows) == sorted((m.name, m.file) for m in TOOL.MUTANTS)
