@@ -83,6 +83,21 @@ def atomic_write(path: Path, data: bytes, root: Path | None = None, what: str = 
         raise
 
 
+def new_temp_file(path: Path) -> tuple[int, Path]:
+    """A new, empty temporary file beside ``path`` for a writer that renames it onto ``path``
+    (``.<name>.<pid>.<random>.tmp``, the usual mode): (open descriptor, its path).
+
+    Made with O_EXCL by :func:`tempfile.mkstemp`, never at a name that exists: a fixed
+    name (``.<name>.<pid>.tmp``) opened with ``open()`` was followed when a symbolic link
+    sat there, writing the file outside the output folder and renaming the link onto
+    ``path``. Stale ones of dead processes are removed first."""
+    path = Path(path)
+    _clean_stale_files(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
+    return fd, Path(tmp)
+
+
 def _alive(pid: int) -> bool:
     if pid == os.getpid():
         return True
@@ -344,4 +359,4 @@ def check_output(root: Path, need_bytes: int = 0, children: tuple[str, ...] = ()
 
 
 __all__ = ["NAME_MAX", "OutputError", "atomic_write", "check_links", "check_name", "check_output", "link_error",
-           "named_file", "replace_folder"]
+           "named_file", "new_temp_file", "replace_folder"]

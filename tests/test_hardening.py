@@ -766,3 +766,23 @@ def test_a_folder_as_input_is_refused_by_the_loader(tmp_path, cmd):
     what = "suite file" if cmd == "check" else "scenario file"
     assert f".: is a directory, not a {what}; give" in r.output, r.output
     assert files_under(tmp_path) == set()
+
+
+def test_recordings_never_write_through_a_link_at_their_temporary_name(tmp_path, outside, one_run):
+    """write_rrd / write_mcap wrote through ``.<name>.<pid>.tmp`` opened by name: a link planted
+    there (OUT/<scenario>/ persists between runs, the pid is guessable) got the recording, and the
+    rename left OUT/<scenario>/comparison.rrd a link to it (review of the symlink rule)."""
+    from nscli.recording import RunData
+    from nscli.recording.mcap_log import write_mcap
+    from nscli.recording.rerun_log import write_rrd
+
+    run = RunData.from_dir(one_run / "slider_wall" / "dls")
+    folder = tmp_path / "out" / "slider_wall"
+    folder.mkdir(parents=True)
+    for name, write in (("comparison.rrd", lambda p: write_rrd([run], p)), ("log.mcap", lambda p: write_mcap(run, p))):
+        (folder / f".{name}.{os.getpid()}.tmp").symlink_to(outside / name)  # the name the writers used
+        write(folder / name)
+        assert (folder / name).is_file() and not (folder / name).is_symlink(), name
+        assert oct((folder / name).stat().st_mode & 0o777) == oct(0o666 & ~writing._umask()), name
+    assert files_under(outside) == set()
+    assert not [p for p in folder.iterdir() if p.name.endswith(".tmp") and not p.is_symlink()]  # no temporary left

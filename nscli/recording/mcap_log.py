@@ -276,12 +276,14 @@ def write_mcap(run: RunData, path: Path) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     N = len(run.t)
     ns = np.round(run.t * 1e9).astype(np.int64).tolist()
     per_step = channels(run)
+    from ..writing import new_temp_file
+
+    fd, tmp = new_temp_file(path)  # O_EXCL: never through a link planted at a guessable name
     try:
-        with open(tmp, "wb") as f:
+        with os.fdopen(fd, "wb") as f:
             w = Writer(f, compression=CompressionType.ZSTD)
             w.start(profile="", library=f"nscli {__version__}")
             doc = run.doc or {}

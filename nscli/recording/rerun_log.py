@@ -569,11 +569,14 @@ def write_rrd(runs: list[RunData], path: Path, recording_id: str | None = None) 
         raise ValueError(f"one recording holds the methods of one robot: {sorted(urdfs)}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     from .artifacts import recording_id as ids_of
 
     rid = recording_id or ids_of([r.doc or {} for r in runs])  # `nscli view` compares it with metrics.json
     rec = rr.RecordingStream("nscli", recording_id=rid)
+    from ..writing import new_temp_file
+
+    fd, tmp = new_temp_file(path)  # O_EXCL: never through a link planted at a guessable name
+    os.close(fd)  # rerun opens it by name
     try:
         chunks, frames, robot_path = _geometry(runs)
         rec.save(str(tmp), default_blueprint=blueprint(runs, frames, robot_path))
