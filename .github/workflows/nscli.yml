@@ -1,7 +1,7 @@
 # Guard a controller in CI with nscli: the tests, then `nscli check` of the suite against
 # the committed baselines (README, "Guarding your controller in CI"). Copy this file to
 # .github/workflows/ of your repository; keep the install and check steps, adapt the install
-# line (the TSID, browser and Tests steps are this repository's own).
+# line (the mypy, TSID, browser and Tests steps are this repository's own).
 name: nscli
 
 on:
@@ -24,8 +24,9 @@ jobs:
         # (README, "Use it in your project's CI"), and drop the Tests step if you have none;
         # the example plugin is this repository's (its tests run), not needed in yours
         run: python -m pip install -c results/constraints.txt -e ".[test]" -e examples/plugins/nscli-example
-      - run: mypy nscli  # type check ([tool.mypy] of pyproject.toml)
+      - run: mypy nscli  # type check of nscli's own package ([tool.mypy] of pyproject.toml); not in yours
       - name: TSID environment (optional, only for the tsid method; its tests skip without it)
+        continue-on-error: true  # a failed setup (network, a build) must not turn the check red: the tsid tests skip
         run: |
           nscli tsid setup --dir .venv-tsid
           echo "NSCLI_TSID_PYTHON=$PWD/.venv-tsid/bin/python" >> "$GITHUB_ENV"
