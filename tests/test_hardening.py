@@ -786,3 +786,21 @@ def test_recordings_never_write_through_a_link_at_their_temporary_name(tmp_path,
         assert oct((folder / name).stat().st_mode & 0o777) == oct(0o666 & ~writing._umask()), name
     assert files_under(outside) == set()
     assert not [p for p in folder.iterdir() if p.name.endswith(".tmp") and not p.is_symlink()]  # no temporary left
+
+
+@pytest.mark.parametrize("name", [".", ".."])
+def test_a_sweep_named_dot_or_dotdot_is_refused(tmp_path, trap, name):
+    """`--name .` wrote the sweep into --out itself (runs/, sweep.json, table.* beside the other
+    sweeps' folders) while the link checks looked at OUT/<the folder's own name>/; `--name ..`
+    failed with 'lies outside --out'. Both are refused as names, before anything runs."""
+    f = scenario(tmp_path, SLIDER)
+    out = tmp_path / "out" / "sweeps"
+    sweepfile = tmp_path / "sw.yaml"
+    sweepfile.write_text(yaml.safe_dump({"sweep": 1, "name": name, "scenarios": [f.name], "methods": ["continuous"],
+                                         "grid": {"sim.duration": [0.01]}}))
+    for args, where in (((f, "--name", name), "--name"), ((sweepfile,), f"{sweepfile}: name")):
+        r = invoke("sweep", *args, "--out", out, "--workers", "1", "--no-figures")
+        clean(r)
+        assert r.exit_code == 1, r.output
+        assert f"{where}: the sweep's name {name!r} gives no folder below --out" in " ".join(r.output.split()), r.output
+        assert not trap and not (tmp_path / "out").exists(), r.output

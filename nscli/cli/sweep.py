@@ -157,6 +157,12 @@ def sweep_cmd(inputs, grids, fixed, vary, methods, seeds, base_seed, workers, sc
     def on_term(signum, frame):
         raise KeyboardInterrupt
 
+    from ..sweep.values import slug
+
+    if slug(design.name) in (".", ".."):  # OUT/. is OUT itself, OUT/.. outside it: no folder of its own
+        where = "--name" if name else (f"{files[0]}: name" if files else "the scenario file names")
+        raise sw.SweepError(where, "", f"the sweep's name {design.name!r} gives no folder below --out "
+                                       f"(OUT/<name>/); give a name with a letter or digit, e.g. --name my_sweep")
     root = sw.sweep_root(out, design)
     from ..writing import check_output
 
