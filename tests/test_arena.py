@@ -85,8 +85,10 @@ def test_a_shipped_kind_or_method_is_its_file(tmp_path, monkeypatch):
         assert registry.task_kinds()["plane_demo"].origin == "nscli"
         assert registry.methods()["threshold_demo"].origin == "nscli"
         assert "threshold_demo" in registry.shipped_methods()
+        assert "threshold_demo" in registry.default_methods()  # shipped: in the default set (a plugin is not)
         out = invoke("list", "tasks").output
         assert "plane_demo" in out
+        assert "threshold_demo" in invoke("list", "methods").output
         raw = yaml.safe_load(FLOOR.read_text())
         raw["tasks"][0]["kind"] = "plane_demo"
         raw["projector"]["method"] = "threshold_demo"
