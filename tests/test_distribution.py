@@ -224,6 +224,12 @@ def test_regression_names_the_versions_that_differ(tmp_path):
     assert environment_differences(base, now) == ("nscli 0.1.0 -> 0.2.0", "pin 4.1.0 -> 4.2.0",
                                                    "python 3.11.7 -> 3.12.1", "kernels compiled -> numpy")
     assert environment_differences(base, base) == ()
+    # a library the baseline does not record (daqp, recorded since the peers' solver was added)
+    # is not a difference; one recorded as not installed (None) is
+    later = {**base, "libraries": {**base["libraries"], "daqp": "0.11.0"}}
+    assert environment_differences(base, later) == ()
+    assert environment_differences({**base, "libraries": {**base["libraries"], "daqp": None}}, later) == \
+        ("daqp None -> 0.11.0",)
 
 
 # --------------------------------------------------------------------------- constraints and metadata

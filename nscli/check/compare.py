@@ -188,7 +188,9 @@ def environment_differences(base: dict[str, Any], now: dict[str, Any]) -> tuple[
     if base.get("nscli_version") != now.get("nscli_version"):
         out.append(f"nscli {base.get('nscli_version')} -> {now.get('nscli_version')}")
     blibs = base.get("libraries") or {}
-    out += [f"{k} {blibs.get(k)} -> {v}" for k, v in (now.get("libraries") or {}).items() if blibs.get(k) != v]
+    # a library the baseline does not record (made before nscli recorded it, as daqp) is no
+    # difference: its version then is unknown ("None" would claim it was not installed)
+    out += [f"{k} {blibs[k]} -> {v}" for k, v in (now.get("libraries") or {}).items() if k in blibs and blibs[k] != v]
     bpy, npy = (base.get("host") or {}).get("python"), (now.get("host") or {}).get("python")
     if bpy and npy and bpy != npy:
         out.append(f"python {bpy} -> {npy}")
