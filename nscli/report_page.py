@@ -367,6 +367,9 @@ def check_section(path: Path, doc: dict, anchor: str) -> str:
         if r.get("error"):
             rows.append([r.get("run"), r.get("method"), "(run)", "", "", r.get("error"), r.get("status")])
             classes.append("bad")
+        elif r.get("skipped"):
+            rows.append([r.get("run"), r.get("method"), "(run)", "", "", r.get("skipped"), "skipped"])
+            classes.append("")
     if rows:
         parts.append(table(["run", "method", "metric / expectation", "baseline / claim", "now", "change / why",
                             "status"], rows, "check-rows", classes, caption="rows that are not ok"))

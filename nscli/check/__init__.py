@@ -6,7 +6,9 @@ under which methods, with per-run tolerance overrides and absolute **expectation
 **baseline**, ``<baselines>/<run>/<method>.json``: the run's ``metrics.json`` summary plus
 ``baseline_schema``. :func:`check` simulates every run (serially or in parallel
 processes), compares the deterministic ``metrics`` with the baseline metric by metric and
-evaluates the expectations; :func:`write_baselines` stores new baselines (``--update``).
+evaluates the expectations; runs whose method cannot run on this machine (tsid without
+its environment: :meth:`~nscli.projectors.base.Method.unavailable`) are skipped, with the
+reason; :func:`write_baseline` stores new baselines (``--update``).
 
 Comparison of a metric with baseline value b and current value x under a tolerance
 (rel, abs): it holds when ``|x - b| <= abs + rel |b|``. Beyond that it is *improved* or
@@ -44,6 +46,7 @@ from .report import (
     execute,
     run_all,
     stale_baselines,
+    unavailable_runs,
     write_baseline,
     write_report,
 )
@@ -136,6 +139,7 @@ __all__ = [
     "run_all",
     "scenario_changes",
     "stale_baselines",
+    "unavailable_runs",
     "values_of",
     "write_baseline",
     "write_report",

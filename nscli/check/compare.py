@@ -46,7 +46,7 @@ class RunCheck:
 
     spec: RunSpec
     baseline_file: Path
-    status: str  # ok | improved | regressed | failed-to-run | no-baseline
+    status: str  # ok | improved | regressed | failed-to-run | no-baseline | skipped
     rows: tuple[Row, ...] = ()
     expectations: tuple[ExpectationResult, ...] = ()
     error: str | None = None  # why it could not run
@@ -57,6 +57,7 @@ class RunCheck:
     written: bool = False  # --update wrote its baseline
     previous: bool = False  # a usable baseline existed before this check
     environment: tuple[str, ...] = ()  # versions etc. that differ from the baseline's (environment_differences)
+    skipped: str | None = None  # why it did not run: its method cannot run here (Method.unavailable)
 
     @property
     def compared(self) -> bool:

@@ -50,6 +50,34 @@ def run_all(specs: Sequence[RunSpec], jobs: int = 1,
     return [_as_outcome(o) for o in run_ordered([s.job() for s in specs], engine, tick)]
 
 
+def unavailable_runs(specs: Sequence[RunSpec]) -> dict[str, str]:
+    """``run/method -> why`` for the runs to skip: their method cannot run on this machine
+    (:meth:`nscli.projectors.base.Method.unavailable`, e.g. tsid without its environment).
+
+    A run whose scenario the method refuses (or that does not load) is not skipped: it
+    fails at load without needing what is missing, as it would where the method can run.
+    """
+    from ..errors import NscliError
+    from ..registry import methods
+    from ..scenario import load_scenario
+
+    why_by_method: dict[str, str | None] = {}
+    out: dict[str, str] = {}
+    for s in specs:
+        if s.method not in why_by_method:
+            entry = methods().get(s.method)
+            why_by_method[s.method] = entry.cls.unavailable() if entry is not None else None
+        why = why_by_method[s.method]
+        if why is None or s.load_error is not None:
+            continue
+        try:
+            load_scenario(s.scenario_file, dict(s.job().overrides))
+        except NscliError:
+            continue
+        out[s.key] = why
+    return out
+
+
 # --------------------------------------------------------------------------- the report
 
 
@@ -65,6 +93,18 @@ class CheckReport:
     @property
     def failed(self) -> list[RunCheck]:
         return [r for r in self.runs if r.status == "failed-to-run"]
+
+    @property
+    def skipped(self) -> list[RunCheck]:
+        """Runs not run because their method cannot run here (with the reason)."""
+        return [r for r in self.runs if r.status == "skipped"]
+
+    def skip_reasons(self) -> dict[str, int]:
+        """How many runs were skipped for each reason (in the order of the runs)."""
+        out: dict[str, int] = {}
+        for r in self.skipped:
+            out[r.skipped or ""] = out.get(r.skipped or "", 0) + 1
+        return out
 
     @property
     def baseline_problems(self) -> list[RunCheck]:
@@ -94,6 +134,7 @@ class CheckReport:
         c["broken"] = sum(len(r.broken) for r in self.runs)
         c["runs"] = len(self.runs)
         c["failed_to_run"] = len(self.failed)
+        c["skipped"] = len(self.skipped)
         c["baseline_problems"] = len(self.baseline_problems)
         c["written"] = sum(r.written for r in self.runs)
         return c
@@ -129,6 +170,7 @@ class CheckReport:
         if c["expectations"]:
             parts.append(f"{c['broken']} of {c['expectations']} expectations broken" if c["broken"]
                          else f"{c['expectations']} expectations hold")
+        parts += [f"{k} run{'s' * (k != 1)} skipped: {why}" for why, k in self.skip_reasons().items()]
         if c["failed_to_run"]:
             parts.append(f"{c['failed_to_run']} run(s) could not run ({', '.join(r.spec.key for r in self.failed[:4])})")
         if c["baseline_problems"]:
@@ -160,18 +202,21 @@ class CheckReport:
 
     def to_junit(self) -> bytes:
         """JUnit XML: one testcase per (run, method); regressions and broken expectations
-        are failures, runs that could not run and unusable baselines errors."""
+        are failures, runs that could not run and unusable baselines errors, runs whose
+        method cannot run here skipped (with the reason)."""
         c = self.counts()
         root = ET.Element("testsuites", name="nscli check")
         ts = ET.SubElement(root, "testsuite", {
             "name": f"nscli check {self.suite.file.name}", "tests": str(len(self.runs)),
             "failures": str(sum(1 for r in self.runs if r.status == "regressed")),
             "errors": str(c["failed_to_run"] + sum(1 for r in self.runs if r.status == "no-baseline")),
-            "skipped": "0", "time": f"{self.wall_s:.3f}", "timestamp": self.created})
+            "skipped": str(c["skipped"]), "time": f"{self.wall_s:.3f}", "timestamp": self.created})
         for r in self.runs:
             tc = ET.SubElement(ts, "testcase", {"classname": f"nscli.check.{r.spec.id}", "name": r.spec.method,
                                                 "time": f"{r.wall_s:.3f}"})
-            if r.status == "failed-to-run":
+            if r.status == "skipped":
+                ET.SubElement(tc, "skipped", {"message": r.skipped or ""})
+            elif r.status == "failed-to-run":
                 el = ET.SubElement(tc, "error", {"type": "failed-to-run", "message": r.error or ""})
                 el.text = r.detail or r.error or ""
             elif r.status == "no-baseline":
@@ -198,7 +243,7 @@ def _run_json(r: RunCheck) -> dict[str, Any]:
         "run": r.spec.id, "method": r.spec.method, "key": r.spec.key, "status": r.status, "entry": r.spec.where,
         "scenario_file": r.spec.scenario_file, "set": {k: v for k, v in r.spec.overrides},
         "baseline_file": str(r.baseline_file), "baseline_problem": r.baseline_problem, "error": r.error,
-        "detail": r.detail, "wall_s": r.wall_s, "written": r.written, "notes": list(r.notes),
+        "detail": r.detail, "skipped": r.skipped, "wall_s": r.wall_s, "written": r.written, "notes": list(r.notes),
         "environment_differences": list(r.environment),
         "metrics": [{"metric": x.metric, "baseline": x.baseline, "now": x.now, "change": x.change,
                      "change_is_relative": x.relative, "tolerance": x.tolerance.as_dict(), "status": x.status,
@@ -216,15 +261,28 @@ def stale_baselines(suite: Suite) -> tuple[Path, ...]:
 
 
 def check(suite: Suite, jobs: int = 1, update: bool = False, only: Sequence[str] = (),
-          progress: Callable[[Outcome], None] | None = None) -> CheckReport:
+          progress: Callable[[Outcome], None] | None = None,
+          skips: dict[str, str] | None = None) -> CheckReport:
     """Run the (selected part of the) suite and compare; with ``update`` also store the
-    baselines of the runs that ran (never over a baseline of a newer schema)."""
+    baselines of the runs that ran (never over a baseline of a newer schema).
+
+    Runs whose method cannot run here (:func:`unavailable_runs`, or ``skips``: run/method ->
+    why, if the caller determined them) are not run: they are reported as skipped, and
+    with ``update`` their baselines are left as they are."""
     t0 = time.perf_counter()
     sel = suite.select(only)
-    outcomes = run_all(sel.runs, jobs, progress)
-    checks = [check_run(sel, s, o, update) for s, o in zip(sel.runs, outcomes, strict=True)]
-    if update:
-        checks = [write_baseline(sel, c, o) for c, o in zip(checks, outcomes, strict=True)]
+    if skips is None:
+        skips = unavailable_runs(sel.runs)
+    todo = [s for s in sel.runs if s.key not in skips]
+    outcomes = iter(run_all(todo, jobs, progress))
+    checks = []
+    for s in sel.runs:
+        if s.key in skips:
+            checks.append(RunCheck(s, sel.baseline_file(s), "skipped", skipped=skips[s.key]))
+            continue
+        o = next(outcomes)
+        c = check_run(sel, s, o, update)
+        checks.append(write_baseline(sel, c, o) if update else c)
     stale = stale_baselines(suite) if not only else ()
     return CheckReport(sel, tuple(checks), update, stale, time.perf_counter() - t0)
 

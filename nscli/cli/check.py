@@ -15,7 +15,8 @@ from . import report
 
 DEFAULT_SUITE = Path("scenarios") / "suite.yaml"
 STYLE = {"ok": "", "improved": "green", "regressed": "bold red", "missing": "bold red", "new": "cyan",
-         "broken": "bold red", "failed-to-run": "bold red", "no-baseline": "bold red"}
+         "broken": "bold red", "failed-to-run": "bold red", "no-baseline": "bold red",
+         "skipped": "yellow"}
 
 
 def _change(row: chk.Row) -> str:
@@ -110,7 +111,8 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
     and better direction (ok / improved / regressed / new / missing), and the suite's
     `expect:` claims are evaluated. Exit status: 0 all hold, 4 a metric regressed or an
     expectation is broken, 5 a run could not run (invalid scenario, divergence), 1 a
-    baseline is missing, corrupt or of a newer schema.
+    baseline is missing, corrupt or of a newer schema. Runs of a method that cannot run
+    here (tsid without its environment, `nscli tsid setup`) are skipped, with the reason.
 
     \b
     Example:
@@ -131,10 +133,12 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
         raise click.ClickException(f"--update would write into the installed nscli package ({s.baselines}); copy the "
                                    "suite first (`nscli init`, then `nscli check --update` there) or give --baselines DIR")
     try:
-        total = len(s.select(only).runs)
+        sel = s.select(only)
     except chk.SuiteError as exc:
         raise click.BadParameter(exc.message, param_hint="--only") from None
-    json_out, junit_out = _check_targets(s.select(only), json_out, junit_out, update)
+    json_out, junit_out = _check_targets(sel, json_out, junit_out, update)
+    skips = chk.unavailable_runs(sel.runs)
+    total = len(sel.runs) - len(skips)
     done = [0]
 
     def progress(o: chk.Outcome) -> None:
@@ -142,9 +146,12 @@ def check_cmd(suite: Path, update: bool, jobs: int, only: tuple[str, ...], basel
         state = "could not run" if o.error else "ran"
         click.echo(f"[{done[0]}/{total}] {state} {o.key} ({o.wall_s:.1f} s)", err=True)
 
-    rep = chk.check(s, jobs=jobs, update=update, only=only, progress=progress)
+    rep = chk.check(s, jobs=jobs, update=update, only=only, progress=progress, skips=skips)
     con = report.console()
     for r in rep.runs:
+        if r.status == "skipped":
+            con.print(f"{escape(r.spec.key)}: {_styled('skipped')} - {escape(r.skipped or '')}")
+            continue
         if r.status == "failed-to-run":
             con.print(f"[bold red]{escape(r.spec.key)}: failed-to-run[/] - {escape(r.error or '')}")
             continue

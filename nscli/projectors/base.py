@@ -143,6 +143,18 @@ class Method(ABC):
         checked and resolved whichever is selected. ``shape``: projector.shape.
         """
 
+    @classmethod
+    def unavailable(cls) -> str | None:
+        """Why this method cannot run on this machine, in one short line, else None.
+
+        For a method that needs something beyond nscli's own install that may be absent
+        (``tsid``: its separate environment): ``nscli check`` reports the suite's runs of such
+        a method as *skipped* with this reason instead of running them (and failing). Only
+        the absence of what it needs belongs here, cheaply detected; a broken or
+        misconfigured installation is an error of the run. Default: None (always available).
+        """
+        return None
+
     def refusal(self, scenario: Scenario) -> tuple[str, str] | None:
         """What of the loaded ``scenario`` this method cannot run: (key path, why), else None.
 

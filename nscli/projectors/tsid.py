@@ -75,6 +75,7 @@ takes the plain angle difference: the two agree while |q - q_ref| < pi on those 
 
 from __future__ import annotations
 
+import os
 import weakref
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -105,6 +106,10 @@ WHY = {
     "manipulability": "TSID 1.7.1 has no manipulability task or constraint",
 }
 EXPRESSIBLE = ("cartesian_position", "cartesian_orientation", "cartesian_pose", "joint", "joint_limit")
+#: the rows of TSID's SE3 task (its mask), as nscli's Cartesian axes
+SE3_AXES = ("x", "y", "z", "rx", "ry", "rz")
+#: the reason ``nscli check`` skips tsid's runs where no TSID environment is found
+UNAVAILABLE = "no TSID environment (nscli tsid setup)"
 
 
 class Tsid(Method):
@@ -130,6 +135,22 @@ class Tsid(Method):
     @property
     def splits_torque(self) -> bool:
         return False  # one inverse dynamics QP: the torque is not split by level
+
+    @classmethod
+    def unavailable(cls) -> str | None:
+        """No TSID environment: ``NSCLI_TSID_PYTHON`` unset and none in the default folder.
+
+        ``NSCLI_TSID_PYTHON`` set counts as available: a variable pointing nowhere is a
+        misconfiguration, which the run reports (exit 5), not a reason to skip."""
+        from ..tsid_env import PYTHON_ENV, TsidUnavailable, find_python
+
+        if os.environ.get(PYTHON_ENV):
+            return None
+        try:
+            find_python()
+        except TsidUnavailable:
+            return UNAVAILABLE
+        return None
 
     def refusal(self, sc: Scenario) -> tuple[str, str] | None:
         for i, t in enumerate(sc.tasks):
@@ -346,4 +367,4 @@ def _rpy(rpy: np.ndarray) -> np.ndarray:
     return pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2]))
 
 
-__all__ = ["EXPRESSIBLE", "Tsid", "TsidResolver", "inverse_inertia_diag"]
+__all__ = ["EXPRESSIBLE", "UNAVAILABLE", "Tsid", "TsidResolver", "inverse_inertia_diag"]
