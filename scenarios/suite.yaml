@@ -30,6 +30,9 @@ runs:
         expect:                                # what their formulation guarantees and holds
           torque_rate_violations: {eq: 0}      # the barrier binds once and stays (0.32 Nm)
       weighted: {}
+      tsid: &tsid                              # TSID itself: needs its environment (`nscli tsid setup`),
+        tolerances:                            # else skipped; the environment's versions are not
+          method.environment.*: ignore         # metrics (setup pins tsid and pin, not numpy or python)
 
   # 2012 Sec. IV-A, Fig. 4-7: singularity avoidance above a Cartesian impedance (W = M)
   - scenario: planar3_singularity.yaml
@@ -106,6 +109,7 @@ runs:
         tolerances: *peer_tau_mu
         expect:
           levels.tcp.priority_leak_max: {gt: 1.0}          # soft priorities leak (11 m/s^2)
+      tsid: *tsid
 
   # 2013 Sec. VII-A, simulation 2 (low damping), energies of Fig. 7
   - scenario: planar4_sim2.yaml
@@ -134,6 +138,7 @@ runs:
         tolerances: *peer_tau_mu
         expect:
           levels.tcp.priority_leak_max: {gt: 1.0}          # (8.7 m/s^2)
+      tsid: *tsid
 
   # 2012 Sec. IV-B, Fig. 10-11 on a Panda: table avoidance above a 6-DOF impedance
   - scenario: panda_table.yaml
@@ -348,6 +353,7 @@ runs:
         expect:
           torque_rate_violations: {eq: 0}                # the barrier binds once (0.025 Nm)
       weighted: {}
+      tsid: *tsid
 
   # UR5 driven to the stretched-elbow singularity
   - scenario: ur5_singularity.yaml
@@ -362,6 +368,7 @@ runs:
       dls: {}
       hqp: {}                                            # rides its torque bounds (finding)
       weighted: {}
+      tsid: *tsid
 
   # dynamic hierarchies: a task enters and leaves; two levels swap and swap back
   - scenario: panda_task_switch.yaml

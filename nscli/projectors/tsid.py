@@ -352,8 +352,11 @@ class TsidResolver(Resolver):
             "coriolis_compensation": "by TSID's inverse dynamics (tau = M q'' + h); tau_mu is not added",
         }
         if self.spec is not None:
-            s["gains"] = {t["name"]: {"kp": [v for v, m in zip(t["kp"], t["mask"]) if m],
-                                      "kd": [v for v, m in zip(t["kd"], t["mask"]) if m]}
+            # by axis (x .. rz) or joint name: numbers, which `nscli check` compares one by one
+            joints = list(self.p.robot.joint_names)
+            s["gains"] = {t["name"]: {g: {(SE3_AXES[k] if t["kind"] == "se3" else joints[k]): v
+                                          for k, (v, m) in enumerate(zip(t[g], t["mask"])) if m}
+                                      for g in ("kp", "kd")}
                           for t in self.spec["tasks"] if "kp" in t}
             s["joint_bounds_ddq_max"] = {t["name"]: max(a for a in t["acc"] if a < NO_BOUND)
                                          for t in self.spec["tasks"] if t["kind"] == "bounds"}
