@@ -396,3 +396,19 @@ def test_findings_baxter_far_fresh():
                     f"t = {s.t[k + 1]:.3f} s, joints at their limits, torque saturated), "
                     f"{met['torque_rate_violations']} violations") in text
     assert f"(its largest: {own[0]:.1f} / {own[1]:.1f} / {own[2]:.1f} Nm for kappa = 0 / 1 / 5 mm at y = 0.40)" in text
+
+
+def test_findings_tsid_sentences():
+    """The TSID prose of "Continuous projection against QP controllers" quotes the suite's
+    tsid runs (their baselines are made in the TSID environment; this reads only the files)."""
+    text = " ".join(section("Continuous projection against QP controllers").split())
+    s, u = "slider_wall/", "ur5_singularity/"
+    assert m(s + "hqp", "torque_jump_max") == m(s + "weighted", "torque_jump_max")  # "hqp/weighted ... with"
+    assert (f"on the slider it is a hard stop with a {g(3)(m(s + 'tsid', 'torque_jump_max'))} Nm impulse where the "
+            f"damped barrier of hqp/weighted stops at `full` with {fixed(2)(m(s + 'hqp', 'torque_jump_max'))} Nm") in text
+    assert abs(m(s + "tsid", "levels.wall.z_max") - 0.8) < 1e-12  # the stop at `full` = 0.8 (slider_wall.yaml)
+    assert (f"drives the TCP into the singularity (rms {g(2)(m(u + 'tsid', 'levels.tcp.error_rms'))} vs "
+            f"{g(2)(m(u + 'continuous', 'levels.tcp.error_rms'))}) at the price of "
+            f"{i(m(u + 'tsid', 'torque_rate_violations'))} torque-rate violations") in text
+    jumps = [f"{m(f'planar4_sim{k}/tsid', 'torque_jump_max'):.0f}" for k in (1, 2)]
+    assert f"TSID's largest steps there are of the same size ({jumps[0]} Nm on sim 1, {jumps[1]} Nm on sim 2" in text

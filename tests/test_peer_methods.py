@@ -381,7 +381,8 @@ def test_panda_table_barrier_keeps_the_distance(method):
 
 
 def test_findings_table_is_generated():
-    """docs/findings.md holds exactly the table docs/peer_table.py makes from the baselines."""
+    """docs/findings.md holds exactly the tables docs/peer_table.py makes from the baselines
+    (the metrics of every run, the step times by method)."""
     import importlib.util
 
     root = Path(__file__).resolve().parent.parent
@@ -390,6 +391,8 @@ def test_findings_table_is_generated():
     spec.loader.exec_module(mod)
     doc = (root / "docs" / "findings.md").read_text()
     assert mod.in_document(doc) == mod.table(), "regenerate: python docs/peer_table.py"
+    assert mod.in_document(doc, mod.TIMING_START, mod.TIMING_END) == mod.timing_table(), \
+        "regenerate: python docs/peer_table.py"
 
 
 @pytest.mark.parametrize("method", ["hqp", "weighted"])
