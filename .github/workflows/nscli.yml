@@ -24,7 +24,8 @@ jobs:
         # (README, "Use it in your project's CI"), and drop the Tests step if you have none;
         # the example plugin is this repository's (its tests run), not needed in yours
         run: python -m pip install -c results/constraints.txt -e ".[test]" -e examples/plugins/nscli-example
-      - name: TSID environment (optional, only for the tsid method; its tests skip without it)
+      - name: TSID environment (optional, only for the tsid method; without it its tests and the check's tsid runs are skipped)
+        continue-on-error: true
         run: |
           nscli tsid setup --dir .venv-tsid
           echo "NSCLI_TSID_PYTHON=$PWD/.venv-tsid/bin/python" >> "$GITHUB_ENV"
