@@ -100,10 +100,13 @@ def test_suite_entry_without_methods_runs_the_default_set(tmp_path):
 
 
 def test_shipped_suite_keeps_its_87_runs():
+    """The default set left the suite's 87 runs of nscli's own methods as they were; tsid runs
+    only where the suite names it (the five scenarios it can express: 92 runs in all)."""
     from nscli import check as chk
 
     suite = chk.load_suite(SCEN / "suite.yaml")
-    assert len(suite.runs) == 87 and not any(s.method == "tsid" for s in suite.runs)
+    own = [s for s in suite.runs if s.method != "tsid"]
+    assert len(own) == 87 and len(suite.runs) == 92
 
 
 # ------------------------------------------------------------------ timing fairness of compare

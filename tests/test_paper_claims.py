@@ -160,13 +160,15 @@ def test_slider_closed_loop_traces_fig3_slope(n_max, quoted):
 
 
 def test_suite_expectations_hold_on_fresh_runs():
-    """The fast part of the shipped suite's expectations (slider x 5, planar4 sim 1: 6 runs)
-    on fresh runs; `nscli check` in .ci/run evaluates all of them on fresh runs."""
+    """The fast part of the shipped suite's expectations (slider x 6, planar4 sim 1: 7 runs;
+    slider_wall/tsid skipped without the TSID environment) on fresh runs; `nscli check` in
+    .ci/run evaluates all of them on fresh runs."""
     from nscli import check as chk
 
     suite = chk.load_suite(Path(__file__).resolve().parent.parent / "scenarios" / "suite.yaml")
     rep = chk.check(suite, only=["slider_wall/*", "planar4_sim1/continuous"])
-    assert len(rep.runs) == 6 and not rep.failed
+    assert len(rep.runs) == 7 and not rep.failed
+    assert {r.spec.key for r in rep.skipped} <= {"slider_wall/tsid"}
     exps = [(r.spec.key, e.expectation.metric, e.status) for r in rep.runs for e in r.expectations]
     assert len(exps) >= 10
     assert all(st == "ok" for *_, st in exps), [x for x in exps if x[2] != "ok"]
