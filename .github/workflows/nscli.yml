@@ -25,8 +25,8 @@ jobs:
         # the example plugin is this repository's (its tests run), not needed in yours
         run: python -m pip install -c results/constraints.txt -e ".[test]" -e examples/plugins/nscli-example
       - run: mypy nscli  # type check of nscli's own package ([tool.mypy] of pyproject.toml); not in yours
-      - name: TSID environment (optional, only for the tsid method; its tests skip without it)
-        continue-on-error: true  # a failed setup (network, a build) must not turn the check red: the tsid tests skip
+      - name: TSID environment (optional, only for the tsid method; without it its tests and the check's tsid runs are skipped)
+        continue-on-error: true  # a failed setup (network, a build) must not turn the check red
         run: |
           nscli tsid setup --dir .venv-tsid
           echo "NSCLI_TSID_PYTHON=$PWD/.venv-tsid/bin/python" >> "$GITHUB_ENV"

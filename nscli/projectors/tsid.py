@@ -75,6 +75,7 @@ takes the plain angle difference: the two agree while |q - q_ref| < pi on those 
 
 from __future__ import annotations
 
+import os
 import weakref
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -109,6 +110,10 @@ WHY = {
     "manipulability": "TSID 1.7.1 has no manipulability task or constraint",
 }
 EXPRESSIBLE = ("cartesian_position", "cartesian_orientation", "cartesian_pose", "joint", "joint_limit")
+#: the rows of TSID's SE3 task (its mask), as nscli's Cartesian axes
+SE3_AXES = ("x", "y", "z", "rx", "ry", "rz")
+#: the reason ``nscli check`` skips tsid's runs where no TSID environment is found
+UNAVAILABLE = "no TSID environment (nscli tsid setup)"
 
 
 class Tsid(Method):
@@ -134,6 +139,22 @@ class Tsid(Method):
     @property
     def splits_torque(self) -> bool:
         return False  # one inverse dynamics QP: the torque is not split by level
+
+    @classmethod
+    def unavailable(cls) -> str | None:
+        """No TSID environment: ``NSCLI_TSID_PYTHON`` unset and none in the default folder.
+
+        ``NSCLI_TSID_PYTHON`` set counts as available: a variable pointing nowhere is a
+        misconfiguration, which the run reports (exit 5), not a reason to skip."""
+        from ..tsid_env import PYTHON_ENV, TsidUnavailable, find_python
+
+        if os.environ.get(PYTHON_ENV):
+            return None
+        try:
+            find_python()
+        except TsidUnavailable:
+            return UNAVAILABLE
+        return None
 
     def refusal(self, sc: Scenario) -> tuple[str, str] | None:
         for i, t in enumerate(sc.tasks):
@@ -338,8 +359,11 @@ class TsidResolver(Resolver):
             "coriolis_compensation": "by TSID's inverse dynamics (tau = M q'' + h); tau_mu is not added",
         }
         if self.spec is not None:
-            s["gains"] = {t["name"]: {"kp": [v for v, m in zip(t["kp"], t["mask"]) if m],
-                                      "kd": [v for v, m in zip(t["kd"], t["mask"]) if m]}
+            # by axis (x .. rz) or joint name: numbers, which `nscli check` compares one by one
+            joints = list(self.p.robot.joint_names)
+            s["gains"] = {t["name"]: {g: {(SE3_AXES[k] if t["kind"] == "se3" else joints[k]): v
+                                          for k, (v, m) in enumerate(zip(t[g], t["mask"])) if m}
+                                      for g in ("kp", "kd")}
                           for t in self.spec["tasks"] if "kp" in t}
             s["joint_bounds_ddq_max"] = {t["name"]: max(a for a in t["acc"] if a < NO_BOUND)
                                          for t in self.spec["tasks"] if t["kind"] == "bounds"}
@@ -353,4 +377,4 @@ def _rpy(rpy: np.ndarray) -> np.ndarray:
     return pin.rpy.rpyToMatrix(float(rpy[0]), float(rpy[1]), float(rpy[2]))
 
 
-__all__ = ["EXPRESSIBLE", "Tsid", "TsidResolver", "inverse_inertia_diag"]
+__all__ = ["EXPRESSIBLE", "UNAVAILABLE", "Tsid", "TsidResolver", "inverse_inertia_diag"]
