@@ -31,6 +31,7 @@ import io
 import json
 import math
 import os
+import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -285,12 +286,13 @@ def page_path(p: Path, base: Path | None) -> str:
 def how_to_open(run: Run, base: Path | None = None) -> str:
     items = []
     d = page_path(run.folder, base)
-    for name, how in (("recording.rrd", "rerun {p} (or nscli view {d})"), ("log.mcap", "Foxglove: open local file {p}")):
+    for name, how in (("recording.rrd", "rerun {p} (or nscli view {d})"), ("log.mcap", "Foxglove: open local file {f}")):
         p = run.folder / name
         if p.is_file():
-            items.append(f"<li><code>{esc(how.format(p=page_path(p, base), d=d))}</code></li>")
+            f = page_path(p, base)
+            items.append(f"<li><code>{esc(how.format(p=shlex.quote(f), d=shlex.quote(d), f=f))}</code></li>")
     if not items:
-        items.append(f"<li>no recording; build one from the time series: <code>nscli view {esc(d)} --make"
+        items.append(f"<li>no recording; build one from the time series: <code>nscli view {esc(shlex.quote(d))} --make"
                      "</code></li>")
     return f"<li><b>{esc(run.method)}</b> ({esc(d)})<ul>{''.join(items)}</ul></li>"
 
@@ -330,7 +332,7 @@ def scenario_section(scenario: str, runs: list[Run], svgs: dict[str, Path], anch
     where = " (paths relative to this page's folder)" if base is not None else ""
     parts.append(f"<h3>recordings</h3><p class=\"note\">run these from a terminal{where}</p><ul>"
                  + "".join(how_to_open(r, base) for r in runs)
-                 + "".join(f"<li>all methods: <code>rerun {esc(page_path(p, base))}</code></li>" for p in rrd)
+                 + "".join(f"<li>all methods: <code>rerun {esc(shlex.quote(page_path(p, base)))}</code></li>" for p in rrd)
                  + "</ul>")
     parts.append("</section>")
     return "".join(parts)

@@ -128,6 +128,30 @@ def test_open_commands_name_paths_relative_to_the_page(results, tmp_path):
         assert all((out.parent / f / "metrics.json").is_file() for f in folders), (out, folders)
 
 
+def test_open_commands_are_shell_words(results):
+    """A results folder whose path has a space: each command on the page splits (as a shell
+    would) into the program and paths that exist relative to the page."""
+    import html as html_mod
+    import re
+    import shlex
+    import shutil
+
+    tmp, _ = results
+    spaced = tmp / "my runs"
+    if not spaced.exists():
+        shutil.copytree(tmp / "runs", spaced)
+    out = tmp / "report_spaced.html"
+    r = invoke("report", spaced, "-o", out)
+    assert r.exit_code == 0, r.output
+    codes = [html_mod.unescape(c) for c in re.findall(r"<code>(.*?)</code>", out.read_text())]
+    cmds = [c for c in codes if c.startswith(("rerun ", "nscli view "))]
+    assert len(cmds) >= 3, codes
+    for c in cmds:
+        words = shlex.split(c.split(" (or ")[0])
+        path = words[1] if words[0] == "rerun" else words[2]
+        assert path.startswith("my runs/") and (out.parent / path).exists(), (c, words)
+
+
 @needs_browser
 def test_page_renders_in_headless_chromium(page, results, tmp_path):
     _, regressed = results
