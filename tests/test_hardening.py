@@ -766,3 +766,41 @@ def test_a_folder_as_input_is_refused_by_the_loader(tmp_path, cmd):
     what = "suite file" if cmd == "check" else "scenario file"
     assert f".: is a directory, not a {what}; give" in r.output, r.output
     assert files_under(tmp_path) == set()
+
+
+def test_recordings_never_write_through_a_link_at_their_temporary_name(tmp_path, outside, one_run):
+    """write_rrd / write_mcap wrote through ``.<name>.<pid>.tmp`` opened by name: a link planted
+    there (OUT/<scenario>/ persists between runs, the pid is guessable) got the recording, and the
+    rename left OUT/<scenario>/comparison.rrd a link to it (review of the symlink rule)."""
+    from nscli.recording import RunData
+    from nscli.recording.mcap_log import write_mcap
+    from nscli.recording.rerun_log import write_rrd
+
+    run = RunData.from_dir(one_run / "slider_wall" / "dls")
+    folder = tmp_path / "out" / "slider_wall"
+    folder.mkdir(parents=True)
+    for name, write in (("comparison.rrd", lambda p: write_rrd([run], p)), ("log.mcap", lambda p: write_mcap(run, p))):
+        (folder / f".{name}.{os.getpid()}.tmp").symlink_to(outside / name)  # the name the writers used
+        write(folder / name)
+        assert (folder / name).is_file() and not (folder / name).is_symlink(), name
+        assert oct((folder / name).stat().st_mode & 0o777) == oct(0o666 & ~writing._umask()), name
+    assert files_under(outside) == set()
+    assert not [p for p in folder.iterdir() if p.name.endswith(".tmp") and not p.is_symlink()]  # no temporary left
+
+
+@pytest.mark.parametrize("name", [".", ".."])
+def test_a_sweep_named_dot_or_dotdot_is_refused(tmp_path, trap, name):
+    """`--name .` wrote the sweep into --out itself (runs/, sweep.json, table.* beside the other
+    sweeps' folders) while the link checks looked at OUT/<the folder's own name>/; `--name ..`
+    failed with 'lies outside --out'. Both are refused as names, before anything runs."""
+    f = scenario(tmp_path, SLIDER)
+    out = tmp_path / "out" / "sweeps"
+    sweepfile = tmp_path / "sw.yaml"
+    sweepfile.write_text(yaml.safe_dump({"sweep": 1, "name": name, "scenarios": [f.name], "methods": ["continuous"],
+                                         "grid": {"sim.duration": [0.01]}}))
+    for args, where in (((f, "--name", name), "--name"), ((sweepfile,), f"{sweepfile}: name")):
+        r = invoke("sweep", *args, "--out", out, "--workers", "1", "--no-figures")
+        clean(r)
+        assert r.exit_code == 1, r.output
+        assert f"{where}: the sweep's name {name!r} gives no folder below --out" in " ".join(r.output.split()), r.output
+        assert not trap and not (tmp_path / "out").exists(), r.output

@@ -46,7 +46,7 @@ class RunCheck:
 
     spec: RunSpec
     baseline_file: Path
-    status: str  # ok | improved | regressed | failed-to-run | no-baseline
+    status: str  # ok | improved | regressed | failed-to-run | no-baseline | skipped
     rows: tuple[Row, ...] = ()
     expectations: tuple[ExpectationResult, ...] = ()
     error: str | None = None  # why it could not run
@@ -57,6 +57,7 @@ class RunCheck:
     written: bool = False  # --update wrote its baseline
     previous: bool = False  # a usable baseline existed before this check
     environment: tuple[str, ...] = ()  # versions etc. that differ from the baseline's (environment_differences)
+    skipped: str | None = None  # why it did not run: its method cannot run here (Method.unavailable)
 
     @property
     def compared(self) -> bool:
@@ -188,7 +189,9 @@ def environment_differences(base: dict[str, Any], now: dict[str, Any]) -> tuple[
     if base.get("nscli_version") != now.get("nscli_version"):
         out.append(f"nscli {base.get('nscli_version')} -> {now.get('nscli_version')}")
     blibs = base.get("libraries") or {}
-    out += [f"{k} {blibs.get(k)} -> {v}" for k, v in (now.get("libraries") or {}).items() if blibs.get(k) != v]
+    # a library the baseline does not record (made before nscli recorded it, as daqp) is no
+    # difference: its version then is unknown ("None" would claim it was not installed)
+    out += [f"{k} {blibs[k]} -> {v}" for k, v in (now.get("libraries") or {}).items() if k in blibs and blibs[k] != v]
     bpy, npy = (base.get("host") or {}).get("python"), (now.get("host") or {}).get("python")
     if bpy and npy and bpy != npy:
         out.append(f"python {bpy} -> {npy}")
