@@ -66,14 +66,12 @@ def atomic_write(path: Path, data: bytes, root: Path | None = None, what: str = 
     if root is not None:
         check_links(root, (_relative(root, path, what),), what=what)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _clean_stale_files(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = new_temp_file(path)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the file the usual mode
         os.replace(tmp, path)
     except BaseException:
         try:
