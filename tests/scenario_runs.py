@@ -10,6 +10,7 @@ from nscli.runner import simulate
 from nscli.scenario import load_scenario
 
 SCEN = Path(__file__).resolve().parent.parent / "scenarios"
+ROBOTS = SCEN.parent / "robots"
 
 
 def run(name: str, **overrides):
@@ -30,3 +31,19 @@ def twins(make):
         with using(mode):
             out.append(make(mode) if inspect.signature(make).parameters else make())
     return tuple(out)
+
+
+def arm4c_urdf(folder: Path, replacements, name: str = "arm4c.urdf") -> Path:
+    """robots/arm4c.urdf with each (old, new) text of ``replacements`` replaced (each old text
+    must occur once), written as ``folder/name`` beside a link to the shipped meshes/ (the
+    URDF names its meshes relative to itself)."""
+    text = (ROBOTS / "arm4c.urdf").read_text()
+    for old, new in replacements:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / "meshes").exists():
+        (folder / "meshes").symlink_to(ROBOTS / "meshes")
+    urdf = folder / name
+    urdf.write_text(text)
+    return urdf

@@ -35,6 +35,8 @@ from nscli.cli import main
 from nscli.scenario import load_scenario
 from nscli.state import State
 
+from scenario_runs import arm4c_urdf
+
 ROOT = Path(__file__).resolve().parent.parent
 MESH = ROOT / "robots" / "meshes" / "arm4c_link3.obj"
 I3 = np.eye(3)
@@ -192,14 +194,10 @@ def test_convex_cylinder_is_the_urdf_cylinder(tmp_path):
     from nscli.tasks.collision import body_pose
 
     xyz, rpy, radius, length = np.array([0.01, -0.02, 0.2]), (0.3, -0.2, 0.1), 0.04, 0.3
-    text = (ROOT / "robots" / "arm4c.urdf").read_text()
-    old = '<collision><origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/></geometry>'
-    assert text.count(old) == 1
-    text = text.replace(old, f'<collision><origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/>'
-                             f'<geometry><cylinder radius="{radius}" length="{length}"/></geometry>')
-    (tmp_path / "meshes").symlink_to(ROOT / "robots" / "meshes")
-    urdf = tmp_path / "arm4c_cylinder.urdf"
-    urdf.write_text(text)
+    urdf = arm4c_urdf(tmp_path, [(
+        '<collision><origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/></geometry>',
+        f'<collision><origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/>'
+        f'<geometry><cylinder radius="{radius}" length="{length}"/></geometry>')], "arm4c_cylinder.urdf")
     rm = robot_model(spec_from_urdf(urdf))
     (body,) = [b for b in rm.convex_bodies() if b.link == "link3"]
     assert body.shape.kind == "cylinder"
@@ -343,14 +341,10 @@ def test_convex_body_placed_and_scaled_as_the_urdf_says(tmp_path):
     from nscli.tasks.collision import body_pose
 
     xyz, rpy, scale = np.array([0.01, -0.02, 0.2]), (0.3, -0.2, 0.1), np.array([1.5, 0.5, 2.0])
-    text = (ROOT / "robots" / "arm4c.urdf").read_text()
-    old = '<collision><origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>'
-    assert text.count(old) == 1
-    text = text.replace(old, f'<collision><origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/>'
-                             f'<geometry><mesh filename="meshes/arm4c_link3.obj" scale="{" ".join(map(str, scale))}"/>')
-    (tmp_path / "meshes").symlink_to(ROOT / "robots" / "meshes")
-    urdf = tmp_path / "arm4c_scaled.urdf"
-    urdf.write_text(text)
+    urdf = arm4c_urdf(tmp_path, [(
+        '<collision><origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>',
+        f'<collision><origin xyz="{" ".join(map(str, xyz))}" rpy="{" ".join(map(str, rpy))}"/>'
+        f'<geometry><mesh filename="meshes/arm4c_link3.obj" scale="{" ".join(map(str, scale))}"/>')], "arm4c_scaled.urdf")
     rm = robot_model(spec_from_urdf(urdf))
     (body,) = [b for b in rm.convex_bodies() if b.link == "link3"]
     st = State(rm, np.zeros(3))

@@ -10,13 +10,13 @@ contact channel against the run's timeseries.parquet.
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from scenario_runs import arm4c_urdf
 from test_recordings_truth import NS, SCEN, invoke, read_mcap, validate_mcap
 
 ROOT = SCEN.parent
@@ -88,20 +88,14 @@ def arm4c(tmp_path_factory):
     collision a rotated URDF cylinder (a hull and a cylinder where the link frame is not the body's);
     its continuous joints j1 and j4 start off zero."""
     tmp = tmp_path_factory.mktemp("arm4c_convex")
-    robots = tmp / "robots"
-    shutil.copytree(ROOT / "robots" / "meshes", robots / "meshes")
-    text = (ROOT / "robots" / "arm4c.urdf").read_text()
     c = "<collision>"
-    for old, new in ((c + '<origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>',
-                      c + '<origin xyz="0.01 0 0.2" rpy="0.3 0.2 0.1"/><geometry>'
-                          '<mesh filename="meshes/arm4c_link3.obj" scale="1.1 0.8 1.0"/>'),
-                     (c + '<origin xyz="0 0 0.05"/><geometry><mesh filename="meshes/arm4c_link4.obj"/></geometry>',
-                      c + '<origin xyz="0.005 0 0.05" rpy="0 0.4 -0.2"/><geometry>'
-                          '<cylinder radius="0.035" length="0.09"/></geometry>')):
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    urdf = robots / "arm4c.urdf"
-    urdf.write_text(text)
+    urdf = arm4c_urdf(tmp / "robots", [
+        (c + '<origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>',
+         c + '<origin xyz="0.01 0 0.2" rpy="0.3 0.2 0.1"/><geometry>'
+             '<mesh filename="meshes/arm4c_link3.obj" scale="1.1 0.8 1.0"/>'),
+        (c + '<origin xyz="0 0 0.05"/><geometry><mesh filename="meshes/arm4c_link4.obj"/></geometry>',
+         c + '<origin xyz="0.005 0 0.05" rpy="0 0.4 -0.2"/><geometry>'
+             '<cylinder radius="0.035" length="0.09"/></geometry>')])
     doc = yaml.safe_load((SCEN / "arm4c_circle.yaml").read_text())
     doc["tasks"][0]["geometry"] = "convex"
     doc["robot"]["urdf"] = str(urdf)

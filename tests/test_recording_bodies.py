@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 import yaml
 
+from scenario_runs import arm4c_urdf
 from test_recording import SCEN, _pose, invoke, read_rrd, scalars
 
 
@@ -137,20 +138,12 @@ def test_convex_bodies_are_recorded_as_their_hulls(tmp_path):
     from nscli.geometry import mesh_convex
     from nscli.scenario import load_scenario
 
-    import shutil
-
-    robots = tmp_path / "robots"  # arm4c with link3's and link4's collision origins rotated
-    shutil.copytree(SCEN.parent / "robots" / "meshes", robots / "meshes")
-    text = (SCEN.parent / "robots" / "arm4c.urdf").read_text()
-    c = "<collision>"
-    for old, new in ((c + '<origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>',
-                      c + '<origin xyz="0.01 0 0.2" rpy="0.3 0.2 0.1"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>'),
-                     (c + '<origin xyz="0 0 0.05"/><geometry><mesh filename="meshes/arm4c_link4.obj"/>',
-                      c + '<origin xyz="0 0 0.05" rpy="0 0.4 -0.2"/><geometry><mesh filename="meshes/arm4c_link4.obj"/>')):
-        assert text.count(old) == 1
-        text = text.replace(old, new)
-    urdf = robots / "arm4c.urdf"
-    urdf.write_text(text)
+    c = "<collision>"  # arm4c with link3's and link4's collision origins rotated
+    urdf = arm4c_urdf(tmp_path / "robots", [
+        (c + '<origin xyz="0 0 0.2"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>',
+         c + '<origin xyz="0.01 0 0.2" rpy="0.3 0.2 0.1"/><geometry><mesh filename="meshes/arm4c_link3.obj"/>'),
+        (c + '<origin xyz="0 0 0.05"/><geometry><mesh filename="meshes/arm4c_link4.obj"/>',
+         c + '<origin xyz="0 0 0.05" rpy="0 0.4 -0.2"/><geometry><mesh filename="meshes/arm4c_link4.obj"/>')])
     doc = yaml.safe_load((SCEN / "arm4c_circle.yaml").read_text())
     doc["tasks"][0]["geometry"] = "convex"
     doc["robot"]["urdf"] = str(urdf)
@@ -167,7 +160,7 @@ def test_convex_bodies_are_recorded_as_their_hulls(tmp_path):
     assert all("Mesh3D:vertex_positions" in st for st in bodies.values())
     sc = load_scenario(f)
     rm = sc.robot
-    geom = pin.buildGeomFromUrdf(rm.model, str(urdf), pin.COLLISION, package_dirs=[str(robots)])
+    geom = pin.buildGeomFromUrdf(rm.model, str(urdf), pin.COLLISION, package_dirs=[str(urdf.parent)])
     gdata = geom.createData()
     data = rm.model.createData()
     chain = {"link3": ["j1", "j2", "j3"], "link4": ["j1", "j2", "j3", "j4"]}

@@ -19,23 +19,9 @@ from click.testing import CliRunner
 
 from nscli.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
-SCEN = ROOT / "scenarios"
+from test_recording import SCEN, _pose, invoke
+
 METHODS = ("continuous", "discontinuous", "dls")
-
-
-def invoke(*args):
-    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
-
-
-def _pose(translation, quat_xyzw) -> np.ndarray:
-    import pinocchio as pin
-
-    x, y, z, w = quat_xyzw
-    T = np.eye(4)
-    T[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
-    T[:3, 3] = translation
-    return T
 
 
 def read(path: Path) -> dict:
